@@ -18,6 +18,16 @@ class InputError : public std::runtime_error {
 class TopologyError : public std::runtime_error {
  public:
   using std::runtime_error::runtime_error;
+  /// The offending element when there is one (-1 otherwise), so a caller that read the mesh
+  /// from a file can name the line.
+  TopologyError(const std::string& msg, int face, int vertex)
+      : std::runtime_error(msg), face_(face), vertex_(vertex) {}
+  [[nodiscard]] int face() const { return face_; }
+  [[nodiscard]] int vertex() const { return vertex_; }
+
+ private:
+  int face_ = -1;
+  int vertex_ = -1;
 };
 
 /// A file that could not be read or written for reasons other than its content.

@@ -24,6 +24,9 @@ struct MeshData {
   std::map<std::string, std::vector<double>> vertex_scalars;
   /// For meshes read from text files: the 1-based line of each face, to name it in messages.
   std::vector<int> face_lines;
+  /// Free-text header comments (PLY `comment` lines, without the keyword), in file order; each
+  /// a single line.
+  std::vector<std::string> comments;
   /// The file the data came from (empty if built in memory), to name it in messages.
   std::string source;
 };

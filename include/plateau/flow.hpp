@@ -1,0 +1,76 @@
+// The hyperbolic geometric flow of films and foams (Algorithm 1 of the paper): vertices
+// accelerate along -β ∂A/∂x (β = 2σ), enclosed volumes are restored by one small sparse solve,
+// and positions advance by symplectic Euler. The flow never edits connectivity.
+#pragma once
+
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "plateau/types.hpp"
+
+namespace plateau {
+
+class FoamMesh;
+
+/// How a vertex where three or more regions meet is displaced by the volume correction.
+enum class JunctionRule : std::uint8_t {
+  /// Every vertex (manifold or junction) moves by Σ_r λ_r ∂V_r/∂x / m, with λ from the exact
+  /// linearised constraint system J M⁻¹ Jᵀ λ = ΔV: steady states are then exactly the discrete
+  /// constrained minima of area, so Plateau angles carry no bias from the correction.
+  ConstraintGradient,
+  /// The displacement whose normal components best match, in the least-squares sense weighted by
+  /// sheet area, the corrections (d_back - d_front) of every sheet incident to the vertex.
+  LeastSquares,
+  /// The paper's rule: the mean of the manifold neighbours' displacements at a triple vertex, of
+  /// the triple-junction neighbours' at a quad vertex.
+  NeighborAverage,
+};
+
+struct FlowSettings {
+  double dt = 0.01;               ///< time step (s); sub-stepped when above the stability bound
+  double surface_tension = 1.0;   ///< σ; the flow uses β = 2σ (two liquid-air interfaces)
+  double damping = 1.0;           ///< velocity factor per step of length dt, in (0, 1]
+  Vec3 gravity = Vec3::Zero();    ///< acceleration of free vertices (m/s²)
+  bool volume_correction = true;
+  int volume_iterations = 4;      ///< Newton-like passes per step (stops early at tolerance)
+  double volume_tolerance = 1e-12;///< relative volume error at which the passes stop
+  JunctionRule junction_rule = JunctionRule::ConstraintGradient;
+  double cfl_safety = 0.9;        ///< fraction of the stability bound a sub-step may use
+  bool adaptive_substeps = true;  ///< sub-step when dt exceeds the bound (logged); else error
+};
+
+/// Milliseconds spent in each part of a step.
+struct StepTimings {
+  double area_gradient = 0;
+  double volume_correction = 0;
+  double other = 0;
+};
+
+struct StepReport {
+  int substeps = 1;          ///< sub-steps taken (1 unless dt exceeded the stability bound)
+  double stable_dt = 0;      ///< the stability bound of the mesh at the start of the step
+  double max_volume_error = 0;  ///< max relative |V - target| / target after the correction
+  StepTimings timings;
+};
+
+/// Largest stable time step of the current mesh for surface tension σ: 2/√(β λ), with λ a
+/// Gershgorin bound on the largest eigenvalue of M⁻¹L' (L' the extended cotangent matrix,
+/// M the lumped masses). Infinite for a mesh with no free vertex.
+double stable_time_step(const FoamMesh& mesh, double surface_tension);
+
+/// Volume correction alone: moves free vertices so that every closed region's volume meets its
+/// target to first order, all regions at once (one K×K sparse SPD solve per pass). Velocities
+/// change by displacement / dt when dt > 0. Returns the max relative volume error afterwards.
+double correct_volumes(FoamMesh& mesh, const FlowSettings& settings, double dt);
+
+/// One time step of length settings.dt (possibly in several sub-steps). Constrained vertices
+/// move by their own velocity (scripted motion; zero = pinned); free vertices follow the flow.
+/// `log` receives one line whenever sub-stepping starts or its count changes.
+StepReport flow_step(FoamMesh& mesh, const FlowSettings& settings,
+                     const std::function<void(const std::string&)>& log = {});
+
+/// Relative drift max over closed regions of |V - V_target| / |V_target| (0 if none).
+double max_volume_drift(const FoamMesh& mesh);
+
+}  // namespace plateau

@@ -1,0 +1,50 @@
+// Built-in scene geometry: each generator returns a labelled mesh at a given resolution, with its
+// open regions, constrained (wire) vertices and, where one is known, the analytic area of the
+// steady state.
+#pragma once
+
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "plateau/mesh.hpp"
+
+namespace plateau {
+
+struct GeneratedScene {
+  FoamMesh mesh;
+  std::vector<Label> open_regions;
+  /// Area of the steady state when it is known in closed form (sphere, double bubble, catenoid).
+  std::optional<double> analytic_area;
+};
+
+/// Cells of a box grid, each labelled with a region (0 = outside); films are made on every unit
+/// face between cells of different labels, each face an n×n grid of vertices shared along cell
+/// edges (so junction curves are conforming). `cells` is indexed [x][y][z] flattened as
+/// x + nx*(y + ny*z); `cell_size` scales the unit cells; the grid is centred on the origin.
+FoamMesh make_cell_complex(int nx, int ny, int nz, const std::vector<Label>& cells, double cell_size,
+                           int resolution);
+
+/// A single cubic bubble of volume `volume` (region 1 in air 0); resolution = grid per face side.
+GeneratedScene make_cube_bubble(int resolution, double volume = 8.0);
+/// Two equal cubic cells side by side (regions 1, 2 in air 0), each of volume `volume`.
+GeneratedScene make_double_bubble(int resolution, double volume = 2.0612);
+/// Open cylinder between two constrained rings of radius a·cosh(b/a) at z = ±b (regions 0
+/// outside, 1 inside, both open); `segments` around each ring.
+GeneratedScene make_catenoid(int segments, double a = 0.39565, double b = 0.28);
+/// Films on the 12 edges of the wire cube [-1,1]³ around a central cubic bubble of half-size
+/// `inner` (region 6); the six open regions 0..5 are the air reached through faces +x,-x,+y,-y,
+/// +z,-z. `resolution` = grid per bubble face side.
+GeneratedScene make_cube_frame(int resolution, double inner = 0.4);
+
+/// Catenoid area π a² (sinh(2b/a) + 2b/a).
+double catenoid_area(double a, double b);
+/// The neck parameter a of the stable catenoid spanning rings of radius r at z = ±b (the larger
+/// root of r = a cosh(b/a)); nullopt when no catenoid exists (r/b below 1.5089).
+std::optional<double> catenoid_neck(double ring_radius, double b);
+/// Area of the standard double bubble of two equal volumes V: (27π/4)(8V/(9π))^{2/3}.
+double equal_double_bubble_area(double volume);
+/// Area of the sphere of volume V: (36π V²)^{1/3}.
+double sphere_area(double volume);
+
+}  // namespace plateau

@@ -1,0 +1,72 @@
+// The surface tracker: remeshing (split, collapse, flip, tangential smoothing) that keeps Plateau
+// borders, quad points and wire boundaries in place, and (when enabled) topology changes. It
+// edits connectivity only through checked local rewrites and never computes forces.
+#pragma once
+
+#include <cstdint>
+#include <string>
+
+#include "plateau/types.hpp"
+
+namespace plateau {
+
+class FoamMesh;
+
+struct TrackerSettings {
+  bool enabled = true;
+  /// Target edge length L (absolute); 0 = the mean edge length of the mesh when first tracked
+  /// (resolved once, see resolve_tracker_settings()).
+  double edge_length = 0;
+  double min_edge_ratio = 0.5;   ///< collapse edges shorter than this × L
+  double max_edge_ratio = 1.5;   ///< split edges longer than this × L
+  double min_angle_deg = 3;      ///< refuse rewrites creating a smaller triangle angle
+  double max_angle_deg = 177;    ///< refuse rewrites creating a larger one
+  double split_angle_deg = 160;  ///< split the edge opposite an angle above this
+  double min_area_ratio = 0.02;  ///< refuse triangles smaller than this × L²
+  bool flips = true;
+  bool smoothing = true;
+  double smoothing_weight = 0.5;  ///< fraction of the tangential move to the neighbour centroid
+  double smoothing_angle_deg = 35;  ///< smooth vertices with an incident angle below this
+  bool check_clearance = true;    ///< refuse rewrites whose new faces would cross other faces
+  // Topology changes (merging, pinch-off, bursts, T1); parameters absolute, 0 = default.
+  bool topology_changes = true;
+  bool t1 = true;
+  double merge_distance = 0;  ///< 0 = 0.1 L
+};
+
+struct TrackerReport {
+  std::int64_t splits = 0;
+  std::int64_t collapses = 0;
+  std::int64_t flips = 0;
+  std::int64_t smoothed = 0;
+  std::int64_t refused = 0;  ///< rewrites proposed and refused by the checks
+  std::int64_t merges = 0;
+  std::int64_t pinches = 0;
+  std::int64_t bursts = 0;
+  std::int64_t t1 = 0;
+  double ms = 0;
+  TrackerReport& operator+=(const TrackerReport& o);
+};
+
+/// Mean length of the mesh's edges.
+double mean_edge_length(const FoamMesh& mesh);
+
+/// Fills in defaults that depend on the mesh (edge_length 0 → mean edge length; merge
+/// distance 0 → 0.1 L). Call once at the start of a run and keep the result (checkpoints store it).
+TrackerSettings resolve_tracker_settings(const TrackerSettings& s, const FoamMesh& mesh);
+
+/// One tracker pass: split, collapse, flip, smooth (each refusing degenerate, inverted or crossing
+/// results, keeping junction and constrained vertices in place), then compaction. New vertices get
+/// positions, velocities and attributes by the rewrite weights. `settings` must be resolved.
+TrackerReport track(FoamMesh& mesh, const TrackerSettings& settings);
+
+}  // namespace plateau
+
+namespace plateau {
+
+/// Bursts closed region `region`: removes the films between it and open regions, relabels its
+/// other films so the region's air joins the open region it burst into, and marks it dead.
+/// Throws InputError if `region` is not a live closed region.
+void burst_region(FoamMesh& mesh, Label region);
+
+}  // namespace plateau

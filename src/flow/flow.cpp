@@ -1,0 +1,124 @@
+// Algorithm 1: scripted motion, u' = u + h(-β∇A/m + g), x' = x + h u', volume correction with
+// the matching velocity change, damping. Sub-steps when h would break the stability bound.
+#include "plateau/flow.hpp"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <chrono>
+#include <cmath>
+#include <sstream>
+
+#include "plateau/error.hpp"
+#include "plateau/geometry.hpp"
+#include "plateau/mesh.hpp"
+
+namespace plateau {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double ms_since(Clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+}
+
+}  // namespace
+
+double stable_time_step(const FoamMesh& mesh, double surface_tension) {
+  // Row sums of |w_ij| with w_ij = ½ Σ cot(opposite angles) over every face of edge ij.
+  const Index nv = mesh.vertex_slots();
+  std::vector<double> rowsum(nv, 0.0);
+  const auto pos = mesh.positions();
+  for (FaceId f : mesh.faces()) {
+    const Tri& t = mesh.tri(f);
+    for (int k = 0; k < 3; ++k) {
+      const Index i = t[k];
+      const Index j = t[(k + 1) % 3];
+      const Index o = t[(k + 2) % 3];
+      const Vec3 u = pos[i] - pos[o];
+      const Vec3 w = pos[j] - pos[o];
+      const double s = u.cross(w).norm();
+      const double cot = s > 0 ? u.dot(w) / s : 1e12;
+      const double wij = 0.5 * std::abs(cot);
+      rowsum[i] += wij;
+      rowsum[j] += wij;
+    }
+  }
+  const auto mass = lumped_masses(mesh);
+  double lambda = 0;
+  for (Index v = 0; v < nv; ++v) {
+    if (!mesh.alive(VertexId(v)) || mesh.constrained(VertexId(v)) || !(mass[v] > 0)) continue;
+    lambda = std::max(lambda, 2.0 * rowsum[v] / mass[v]);
+  }
+  const double beta = 2.0 * surface_tension;
+  if (!(lambda > 0)) return std::numeric_limits<double>::infinity();
+  return 2.0 / std::sqrt(beta * lambda);
+}
+
+StepReport flow_step(FoamMesh& mesh, const FlowSettings& s, const std::function<void(const std::string&)>& log) {
+  StepReport rep;
+  const auto t_start = Clock::now();
+  rep.stable_dt = stable_time_step(mesh, s.surface_tension);
+  const double bound = s.cfl_safety * rep.stable_dt;
+  int n = 1;
+  if (s.dt > bound) {
+    if (!s.adaptive_substeps) {
+      std::ostringstream os;
+      os << "dt = " << s.dt << " exceeds the stability bound " << bound
+         << " of this mesh (set flow.dt lower or enable sub-steps)";
+      throw SimulationError(os.str());
+    }
+    n = static_cast<int>(std::ceil(s.dt / bound));
+    if (n > 10000) {
+      std::ostringstream os;
+      os << "the stability bound " << bound << " of this mesh would need " << n
+         << " sub-steps of dt = " << s.dt << ": the mesh has degenerated";
+      throw SimulationError(os.str());
+    }
+  }
+  rep.substeps = n;
+  if (n > 1 && log) {
+    std::ostringstream os;
+    os << "dt " << s.dt << " exceeds the stability bound " << bound << "; taking " << n << " sub-steps";
+    log(os.str());
+  }
+  const double h = s.dt / n;
+  const double beta = 2.0 * s.surface_tension;
+  const double damp = std::pow(s.damping, 1.0 / n);
+  rep.timings.other += ms_since(t_start);
+  for (int sub = 0; sub < n; ++sub) {
+    auto t0 = Clock::now();
+    const std::vector<Vec3> grad = area_gradient(mesh);
+    const std::vector<double> mass = lumped_masses(mesh);
+    rep.timings.area_gradient += ms_since(t0);
+    t0 = Clock::now();
+    const Index nv = mesh.vertex_slots();
+    auto pos = mesh.positions();
+    auto vel = mesh.velocities();
+    tbb::parallel_for(tbb::blocked_range<Index>(0, nv, 2048), [&](const tbb::blocked_range<Index>& r) {
+      for (Index v = r.begin(); v < r.end(); ++v) {
+        if (!mesh.alive(VertexId(v))) continue;
+        if (!mesh.constrained(VertexId(v)) && mass[v] > 0) {
+          vel[v] += h * (-beta * grad[v] / mass[v] + s.gravity);
+        }
+        pos[v] += h * vel[v];
+      }
+    });
+    rep.timings.other += ms_since(t0);
+    if (s.volume_correction) {
+      t0 = Clock::now();
+      rep.max_volume_error = correct_volumes(mesh, s, h);
+      rep.timings.volume_correction += ms_since(t0);
+    }
+    t0 = Clock::now();
+    if (damp != 1.0) {
+      for (Index v = 0; v < nv; ++v) {
+        if (mesh.alive(VertexId(v)) && !mesh.constrained(VertexId(v))) vel[v] *= damp;
+      }
+    }
+    rep.timings.other += ms_since(t0);
+  }
+  return rep;
+}
+
+}  // namespace plateau

@@ -1,0 +1,297 @@
+#include "plateau/geometry.hpp"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+
+#include "plateau/error.hpp"
+#include "plateau/mesh.hpp"
+
+namespace plateau {
+
+std::array<Vec3, 3> triangle_area_gradient(const Vec3& x0, const Vec3& x1, const Vec3& x2) {
+  const Vec3 n = triangle_area_normal(x0, x1, x2);
+  const double len = n.norm();
+  if (!(len > 0)) return {Vec3::Zero(), Vec3::Zero(), Vec3::Zero()};
+  const Vec3 u = n / (2.0 * len);
+  return {u.cross(x2 - x1), u.cross(x0 - x2), u.cross(x1 - x0)};
+}
+
+double face_area(const FoamMesh& mesh, FaceId f) {
+  const Tri& t = mesh.tri(f);
+  return triangle_area(mesh.position(VertexId(t[0])), mesh.position(VertexId(t[1])),
+                       mesh.position(VertexId(t[2])));
+}
+
+Vec3 face_unit_normal(const FoamMesh& mesh, FaceId f) {
+  const Tri& t = mesh.tri(f);
+  const Vec3 n = triangle_area_normal(mesh.position(VertexId(t[0])), mesh.position(VertexId(t[1])),
+                                      mesh.position(VertexId(t[2])));
+  const double len = n.norm();
+  return len > 0 ? Vec3(n / len) : Vec3::Zero();
+}
+
+double total_area(const FoamMesh& mesh) {
+  // Fixed-size chunks summed in order: the same result for any thread count.
+  const Index nf = mesh.face_slots();
+  constexpr Index kChunk = 4096;
+  const Index nchunks = (nf + kChunk - 1) / kChunk;
+  std::vector<double> partial(static_cast<std::size_t>(nchunks), 0.0);
+  const auto pos = mesh.positions();
+  const auto tris = mesh.triangles();
+  const auto alive = mesh.face_alive();
+  tbb::parallel_for(Index(0), nchunks, [&](Index c) {
+    double s = 0;
+    for (Index f = c * kChunk; f < std::min(nf, (c + 1) * kChunk); ++f) {
+      if (!alive[static_cast<std::size_t>(f)]) continue;
+      const Tri& t = tris[static_cast<std::size_t>(f)];
+      s += triangle_area(pos[static_cast<std::size_t>(t[0])], pos[static_cast<std::size_t>(t[1])],
+                         pos[static_cast<std::size_t>(t[2])]);
+    }
+    partial[static_cast<std::size_t>(c)] = s;
+  });
+  double total = 0;
+  for (double s : partial) total += s;
+  return total;
+}
+
+std::vector<Vec3> area_gradient(const FoamMesh& mesh) {
+  // Gather per vertex (no write conflicts, order of summation fixed by the adjacency list).
+  const Index nv = mesh.vertex_slots();
+  std::vector<Vec3> grad(static_cast<std::size_t>(nv), Vec3::Zero());
+  const auto pos = mesh.positions();
+  const auto tris = mesh.triangles();
+  tbb::parallel_for(tbb::blocked_range<Index>(0, nv, 1024), [&](const tbb::blocked_range<Index>& r) {
+    for (Index v = r.begin(); v < r.end(); ++v) {
+      if (!mesh.alive(VertexId(v))) continue;
+      Vec3 g = Vec3::Zero();
+      for (Index f : mesh.vertex_faces(VertexId(v))) {
+        const Tri& t = tris[static_cast<std::size_t>(f)];
+        const int k = t[0] == v ? 0 : (t[1] == v ? 1 : 2);
+        const Vec3& xi = pos[static_cast<std::size_t>(t[k])];
+        const Vec3& xj = pos[static_cast<std::size_t>(t[(k + 1) % 3])];
+        const Vec3& xk = pos[static_cast<std::size_t>(t[(k + 2) % 3])];
+        const Vec3 n = (xj - xi).cross(xk - xi);
+        const double len = n.norm();
+        if (len > 0) g += (n / (2.0 * len)).cross(xk - xj);
+      }
+      grad[static_cast<std::size_t>(v)] = g;
+    }
+  });
+  return grad;
+}
+
+std::vector<double> lumped_masses(const FoamMesh& mesh) {
+  const Index nv = mesh.vertex_slots();
+  std::vector<double> m(static_cast<std::size_t>(nv), 0.0);
+  const auto pos = mesh.positions();
+  const auto tris = mesh.triangles();
+  tbb::parallel_for(tbb::blocked_range<Index>(0, nv, 1024), [&](const tbb::blocked_range<Index>& r) {
+    for (Index v = r.begin(); v < r.end(); ++v) {
+      if (!mesh.alive(VertexId(v))) continue;
+      double s = 0;
+      for (Index f : mesh.vertex_faces(VertexId(v))) {
+        const Tri& t = tris[static_cast<std::size_t>(f)];
+        s += triangle_area(pos[static_cast<std::size_t>(t[0])], pos[static_cast<std::size_t>(t[1])],
+                           pos[static_cast<std::size_t>(t[2])]);
+      }
+      m[static_cast<std::size_t>(v)] = s / 3.0;
+    }
+  });
+  return m;
+}
+
+std::vector<double> region_volumes(const FoamMesh& mesh) {
+  const Label nr = std::max(mesh.regions().size(), mesh.label_bound());
+  const auto pos = mesh.positions();
+  const auto tris = mesh.triangles();
+  const auto labels = mesh.face_labels();
+  // Reference point: bounding-box centre of the live vertices.
+  Vec3 lo = Vec3::Constant(std::numeric_limits<double>::infinity());
+  Vec3 hi = -lo;
+  for (Index v = 0; v < mesh.vertex_slots(); ++v) {
+    if (!mesh.alive(VertexId(v))) continue;
+    lo = lo.cwiseMin(pos[static_cast<std::size_t>(v)]);
+    hi = hi.cwiseMax(pos[static_cast<std::size_t>(v)]);
+  }
+  const Vec3 c = mesh.num_vertices() > 0 ? Vec3(0.5 * (lo + hi)) : Vec3::Zero();
+  // Chunked partial sums per region, combined in chunk order: deterministic for any thread count.
+  const Index nf = mesh.face_slots();
+  constexpr Index kChunk = 8192;
+  const Index nchunks = (nf + kChunk - 1) / kChunk;
+  std::vector<std::vector<double>> partial(static_cast<std::size_t>(nchunks),
+                                           std::vector<double>(static_cast<std::size_t>(nr), 0.0));
+  tbb::parallel_for(Index(0), nchunks, [&](Index ch) {
+    auto& acc = partial[static_cast<std::size_t>(ch)];
+    for (Index f = ch * kChunk; f < std::min(nf, (ch + 1) * kChunk); ++f) {
+      if (!mesh.alive(FaceId(f))) continue;
+      const Tri& t = tris[static_cast<std::size_t>(f)];
+      const Vec3 a = pos[static_cast<std::size_t>(t[0])] - c;
+      const Vec3 b = pos[static_cast<std::size_t>(t[1])] - c;
+      const Vec3 d = pos[static_cast<std::size_t>(t[2])] - c;
+      const double v6 = a.dot(b.cross(d)) / 6.0;
+      const FaceLabels l = labels[static_cast<std::size_t>(f)];
+      if (l.back >= 0 && l.back < nr) acc[static_cast<std::size_t>(l.back)] += v6;
+      if (l.front >= 0 && l.front < nr) acc[static_cast<std::size_t>(l.front)] -= v6;
+    }
+  });
+  std::vector<double> vol(static_cast<std::size_t>(nr), 0.0);
+  for (const auto& acc : partial) {
+    for (std::size_t r = 0; r < vol.size(); ++r) vol[r] += acc[r];
+  }
+  return vol;
+}
+
+std::vector<InterfaceArea> interface_areas(const FoamMesh& mesh) {
+  std::vector<std::pair<std::pair<Label, Label>, double>> items;
+  items.reserve(static_cast<std::size_t>(mesh.num_faces()));
+  for (FaceId f : mesh.faces()) {
+    const FaceLabels l = mesh.labels(f);
+    items.push_back({{std::min(l.front, l.back), std::max(l.front, l.back)}, face_area(mesh, f)});
+  }
+  std::stable_sort(items.begin(), items.end(), [](const auto& x, const auto& y) { return x.first < y.first; });
+  std::vector<InterfaceArea> out;
+  for (const auto& [key, area] : items) {
+    if (out.empty() || out.back().a != key.first || out.back().b != key.second) {
+      out.push_back({key.first, key.second, 0.0});
+    }
+    out.back().area += area;
+  }
+  return out;
+}
+
+Vec3 sheet_normal(const FoamMesh& mesh, VertexId v, Label back, Label front) {
+  Vec3 n = Vec3::Zero();
+  for (Index f : mesh.vertex_faces(v)) {
+    const FaceLabels l = mesh.labels(FaceId(f));
+    const Tri& t = mesh.tri(FaceId(f));
+    const Vec3 an = triangle_area_normal(mesh.position(VertexId(t[0])), mesh.position(VertexId(t[1])),
+                                         mesh.position(VertexId(t[2])));
+    if (l.back == back && l.front == front) n += an;
+    else if (l.back == front && l.front == back) n -= an;
+  }
+  return 0.5 * n;
+}
+
+std::vector<Label> vertex_regions(const FoamMesh& mesh, VertexId v) {
+  std::vector<Label> out;
+  for (Index f : mesh.vertex_faces(v)) {
+    const FaceLabels l = mesh.labels(FaceId(f));
+    out.push_back(l.front);
+    out.push_back(l.back);
+  }
+  std::sort(out.begin(), out.end());
+  out.erase(std::unique(out.begin(), out.end()), out.end());
+  return out;
+}
+
+VertexClass classify_vertex(const FoamMesh& mesh, VertexId v) {
+  const std::size_t n = vertex_regions(mesh, v).size();
+  if (n == 0) return VertexClass::Isolated;
+  if (n <= 2) return VertexClass::Manifold;
+  if (n == 3) return VertexClass::Triple;
+  return VertexClass::Quad;
+}
+
+JunctionCounts count_junctions(const FoamMesh& mesh, const EdgeList& edges) {
+  JunctionCounts c;
+  for (Index e = 0; e < edges.size(); ++e) {
+    const Index k = edges.valence(e);
+    c.max_faces_per_edge = std::max(c.max_faces_per_edge, k);
+    if (k == 1) ++c.boundary_edges;
+    else if (k == 3) ++c.triple_edges;
+    else if (k > 3) ++c.higher_edges;
+  }
+  for (VertexId v : mesh.vertices()) {
+    if (classify_vertex(mesh, v) == VertexClass::Quad) ++c.quad_vertices;
+  }
+  return c;
+}
+
+Vec3 edge_conormal(const FoamMesh& mesh, const Tri& tri, Index a, Index b) {
+  const Vec3& xa = mesh.position(VertexId(a));
+  const Vec3 e = (mesh.position(VertexId(b)) - xa).normalized();
+  const Vec3 w = mesh.position(VertexId(opposite_vertex(tri, a, b))) - xa;
+  const Vec3 c = w - w.dot(e) * e;
+  const double len = c.norm();
+  return len > 0 ? Vec3(c / len) : Vec3::Zero();
+}
+
+std::vector<FaceAroundEdge> sort_faces_around_edge(const FoamMesh& mesh, Index a, Index b,
+                                                   std::span<const Index> faces) {
+  std::vector<FaceAroundEdge> out;
+  if (faces.empty()) return out;
+  const Vec3 e = (mesh.position(VertexId(b)) - mesh.position(VertexId(a))).normalized();
+  const Vec3 ref = edge_conormal(mesh, mesh.tri(FaceId(faces[0])), a, b);
+  const Vec3 up = e.cross(ref);
+  for (Index f : faces) {
+    const Vec3 c = edge_conormal(mesh, mesh.tri(FaceId(f)), a, b);
+    double ang = std::atan2(c.dot(up), c.dot(ref));
+    if (ang < 0) ang += 2 * std::numbers::pi;
+    if (f == faces[0]) ang = 0;
+    out.push_back({f, ang});
+  }
+  std::stable_sort(out.begin(), out.end(), [](const FaceAroundEdge& x, const FaceAroundEdge& y) {
+    return x.angle < y.angle || (x.angle == y.angle && x.face < y.face);
+  });
+  return out;
+}
+
+PlateauAngles measure_plateau_angles(const FoamMesh& mesh, const EdgeList& edges, bool skip_constrained) {
+  PlateauAngles out;
+  constexpr double kDeg = 180.0 / std::numbers::pi;
+  const double quad_ideal = std::acos(-1.0 / 3.0) * kDeg;
+  double s3 = 0;
+  // Triple (and higher) borders.
+  std::vector<std::vector<Index>> border_neighbors(static_cast<std::size_t>(mesh.vertex_slots()));
+  for (Index e = 0; e < edges.size(); ++e) {
+    if (edges.valence(e) < 3) continue;
+    const Index a = edges.ends[static_cast<std::size_t>(e)][0];
+    const Index b = edges.ends[static_cast<std::size_t>(e)][1];
+    border_neighbors[static_cast<std::size_t>(a)].push_back(b);
+    border_neighbors[static_cast<std::size_t>(b)].push_back(a);
+    if (skip_constrained && (mesh.constrained(VertexId(a)) || mesh.constrained(VertexId(b)))) continue;
+    const auto around = sort_faces_around_edge(mesh, a, b, edges.faces_of(e));
+    for (std::size_t k = 0; k < around.size(); ++k) {
+      const double a0 = around[k].angle;
+      const double a1 = k + 1 < around.size() ? around[k + 1].angle : around[0].angle + 2 * std::numbers::pi;
+      const double deg = (a1 - a0) * kDeg;
+      out.triple_angles_deg.push_back(deg);
+      s3 += (deg - 120.0) * (deg - 120.0);
+      out.triple_max_deg = std::max(out.triple_max_deg, std::abs(deg - 120.0));
+    }
+  }
+  if (!out.triple_angles_deg.empty()) out.triple_rms_deg = std::sqrt(s3 / static_cast<double>(out.triple_angles_deg.size()));
+  // Quad points: four border curves leave the vertex.
+  double s4 = 0;
+  for (VertexId v : mesh.vertices()) {
+    const auto& nb = border_neighbors[static_cast<std::size_t>(v.idx)];
+    if (nb.size() != 4) continue;
+    if (skip_constrained && mesh.constrained(v)) continue;
+    if (classify_vertex(mesh, v) != VertexClass::Quad) continue;
+    std::array<Vec3, 4> dir;
+    for (int k = 0; k < 4; ++k) dir[static_cast<std::size_t>(k)] = (mesh.position(VertexId(nb[static_cast<std::size_t>(k)])) - mesh.position(v)).normalized();
+    for (int i = 0; i < 4; ++i) {
+      for (int j = i + 1; j < 4; ++j) {
+        const double c = std::clamp(dir[static_cast<std::size_t>(i)].dot(dir[static_cast<std::size_t>(j)]), -1.0, 1.0);
+        const double deg = std::acos(c) * kDeg;
+        out.quad_angles_deg.push_back(deg);
+        s4 += (deg - quad_ideal) * (deg - quad_ideal);
+        out.quad_max_deg = std::max(out.quad_max_deg, std::abs(deg - quad_ideal));
+      }
+    }
+  }
+  if (!out.quad_angles_deg.empty()) out.quad_rms_deg = std::sqrt(s4 / static_cast<double>(out.quad_angles_deg.size()));
+  return out;
+}
+
+double kinetic_energy(const FoamMesh& mesh, std::span<const double> masses) {
+  double e = 0;
+  for (VertexId v : mesh.vertices()) e += 0.5 * masses[static_cast<std::size_t>(v.idx)] * mesh.velocity(v).squaredNorm();
+  return e;
+}
+
+}  // namespace plateau

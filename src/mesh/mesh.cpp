@@ -1,0 +1,240 @@
+#include "plateau/mesh.hpp"
+
+#include <algorithm>
+#include <sstream>
+
+#include "plateau/error.hpp"
+#include "plateau/mesh_data.hpp"
+
+namespace plateau {
+
+VertexId FoamMesh::add_vertex(const Vec3& position, const Vec3& velocity, bool constrained) {
+  pos_.push_back(position);
+  vel_.push_back(velocity);
+  constrained_.push_back(constrained ? 1 : 0);
+  vertex_alive_.push_back(1);
+  vfaces_.emplace_back();
+  for (auto& [name, values] : attrs_) values.push_back(0.0);
+  return VertexId(static_cast<Index>(pos_.size()) - 1);
+}
+
+FaceId FoamMesh::add_face(const Tri& vertices, FaceLabels labels) {
+  for (Index v : vertices) {
+    if (!alive(VertexId(v))) {
+      std::ostringstream os;
+      os << "add_face: vertex " << v << " does not exist";
+      throw TopologyError(os.str());
+    }
+  }
+  if (vertices[0] == vertices[1] || vertices[1] == vertices[2] || vertices[0] == vertices[2]) {
+    std::ostringstream os;
+    os << "add_face: repeated vertex in (" << vertices[0] << ", " << vertices[1] << ", "
+       << vertices[2] << ")";
+    throw TopologyError(os.str());
+  }
+  const Index f = static_cast<Index>(tris_.size());
+  tris_.push_back(vertices);
+  labels_.push_back(labels);
+  face_alive_.push_back(1);
+  for (Index v : vertices) vfaces_[static_cast<std::size_t>(v)].push_back(f);
+  if (labels.front >= 0) regions_.ensure(labels.front);
+  if (labels.back >= 0) regions_.ensure(labels.back);
+  return FaceId(f);
+}
+
+void FoamMesh::unlink_face(Index f) {
+  for (Index v : tris_[static_cast<std::size_t>(f)]) {
+    auto& list = vfaces_[static_cast<std::size_t>(v)];
+    auto it = std::find(list.begin(), list.end(), f);
+    PLATEAU_ASSERT(it != list.end(), "adjacency lost a face");
+    *it = list.back();
+    list.pop_back();
+  }
+}
+
+void FoamMesh::remove_face(FaceId f) {
+  PLATEAU_ASSERT(alive(f), "remove_face on a dead face");
+  unlink_face(f.idx);
+  face_alive_[static_cast<std::size_t>(f.idx)] = 0;
+  ++dead_faces_;
+}
+
+void FoamMesh::remove_vertex(VertexId v) {
+  PLATEAU_ASSERT(alive(v), "remove_vertex on a dead vertex");
+  if (!vfaces_[static_cast<std::size_t>(v.idx)].empty()) {
+    throw TopologyError("remove_vertex: vertex " + std::to_string(v.idx) + " still has faces");
+  }
+  vertex_alive_[static_cast<std::size_t>(v.idx)] = 0;
+  ++dead_vertices_;
+}
+
+void FoamMesh::flip_orientation(FaceId f) {
+  auto& t = tris_[static_cast<std::size_t>(f.idx)];
+  std::swap(t[1], t[2]);
+  labels_[static_cast<std::size_t>(f.idx)] = labels_[static_cast<std::size_t>(f.idx)].flipped();
+}
+
+CompactionMap FoamMesh::compact() {
+  CompactionMap map;
+  map.vertex.assign(pos_.size(), kInvalidIndex);
+  map.face.assign(tris_.size(), kInvalidIndex);
+  Index nv = 0;
+  for (std::size_t i = 0; i < pos_.size(); ++i) {
+    if (!vertex_alive_[i]) continue;
+    map.vertex[i] = nv;
+    const auto j = static_cast<std::size_t>(nv);
+    pos_[j] = pos_[i];
+    vel_[j] = vel_[i];
+    constrained_[j] = constrained_[i];
+    for (auto& [name, values] : attrs_) values[j] = values[i];
+    ++nv;
+  }
+  Index nf = 0;
+  for (std::size_t i = 0; i < tris_.size(); ++i) {
+    if (!face_alive_[i]) continue;
+    map.face[i] = nf;
+    const auto j = static_cast<std::size_t>(nf);
+    Tri t = tris_[i];
+    for (Index& v : t) v = map.vertex[static_cast<std::size_t>(v)];
+    tris_[j] = t;
+    labels_[j] = labels_[i];
+    ++nf;
+  }
+  const auto nvs = static_cast<std::size_t>(nv);
+  const auto nfs = static_cast<std::size_t>(nf);
+  pos_.resize(nvs);
+  vel_.resize(nvs);
+  constrained_.resize(nvs);
+  for (auto& [name, values] : attrs_) values.resize(nvs);
+  vertex_alive_.assign(nvs, 1);
+  tris_.resize(nfs);
+  labels_.resize(nfs);
+  face_alive_.assign(nfs, 1);
+  vfaces_.assign(nvs, {});
+  for (Index f = 0; f < nf; ++f) {
+    for (Index v : tris_[static_cast<std::size_t>(f)]) vfaces_[static_cast<std::size_t>(v)].push_back(f);
+  }
+  dead_vertices_ = 0;
+  dead_faces_ = 0;
+  return map;
+}
+
+std::vector<VertexId> FoamMesh::vertices() const {
+  std::vector<VertexId> out;
+  out.reserve(static_cast<std::size_t>(num_vertices()));
+  for (Index i = 0; i < vertex_slots(); ++i) {
+    if (vertex_alive_[static_cast<std::size_t>(i)]) out.emplace_back(i);
+  }
+  return out;
+}
+
+std::vector<FaceId> FoamMesh::faces() const {
+  std::vector<FaceId> out;
+  out.reserve(static_cast<std::size_t>(num_faces()));
+  for (Index i = 0; i < face_slots(); ++i) {
+    if (face_alive_[static_cast<std::size_t>(i)]) out.emplace_back(i);
+  }
+  return out;
+}
+
+std::vector<double>& FoamMesh::vertex_attribute(const std::string& name) {
+  auto it = attrs_.find(name);
+  if (it == attrs_.end()) it = attrs_.emplace(name, std::vector<double>(pos_.size(), 0.0)).first;
+  return it->second;
+}
+
+std::vector<FaceId> FoamMesh::edge_faces(VertexId a, VertexId b) const {
+  std::vector<FaceId> out;
+  for (Index f : vfaces_[static_cast<std::size_t>(a.idx)]) {
+    const Tri& t = tris_[static_cast<std::size_t>(f)];
+    if (t[0] == b.idx || t[1] == b.idx || t[2] == b.idx) out.emplace_back(f);
+  }
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+std::vector<VertexId> FoamMesh::vertex_neighbors(VertexId v) const {
+  std::vector<Index> ids;
+  for (Index f : vfaces_[static_cast<std::size_t>(v.idx)]) {
+    for (Index w : tris_[static_cast<std::size_t>(f)]) {
+      if (w != v.idx) ids.push_back(w);
+    }
+  }
+  std::sort(ids.begin(), ids.end());
+  ids.erase(std::unique(ids.begin(), ids.end()), ids.end());
+  std::vector<VertexId> out;
+  out.reserve(ids.size());
+  for (Index w : ids) out.emplace_back(w);
+  return out;
+}
+
+Label FoamMesh::label_bound() const {
+  Label m = -1;
+  for (std::size_t f = 0; f < tris_.size(); ++f) {
+    if (!face_alive_[f]) continue;
+    m = std::max({m, labels_[f].front, labels_[f].back});
+  }
+  return m + 1;
+}
+
+FoamMesh FoamMesh::from_data(const MeshData& data) {
+  FoamMesh mesh;
+  const std::size_t nv = data.positions.size();
+  for (std::size_t i = 0; i < nv; ++i) {
+    const Vec3 vel = i < data.velocities.size() ? data.velocities[i] : Vec3::Zero();
+    const bool c = i < data.constrained.size() && data.constrained[i] != 0;
+    mesh.add_vertex(data.positions[i], vel, c);
+  }
+  for (const auto& [name, values] : data.vertex_scalars) {
+    auto& attr = mesh.vertex_attribute(name);
+    for (std::size_t i = 0; i < nv && i < values.size(); ++i) attr[i] = values[i];
+  }
+  mesh.tris_.reserve(data.triangles.size());
+  for (std::size_t f = 0; f < data.triangles.size(); ++f) {
+    const FaceLabels l = f < data.labels.size() ? data.labels[f] : FaceLabels{};
+    // Raw insertion: validate() reports bad indices and labels with the face's number.
+    mesh.tris_.push_back(data.triangles[f]);
+    mesh.labels_.push_back(l);
+    mesh.face_alive_.push_back(1);
+    for (Index v : data.triangles[f]) {
+      if (v >= 0 && static_cast<std::size_t>(v) < nv) mesh.vfaces_[static_cast<std::size_t>(v)].push_back(static_cast<Index>(f));
+    }
+    if (l.front >= 0) mesh.regions_.ensure(l.front);
+    if (l.back >= 0) mesh.regions_.ensure(l.back);
+  }
+  return mesh;
+}
+
+MeshData FoamMesh::to_data() const {
+  MeshData d;
+  std::vector<Index> remap(pos_.size(), kInvalidIndex);
+  bool any_constrained = false;
+  bool any_velocity = false;
+  for (std::size_t i = 0; i < pos_.size(); ++i) {
+    if (!vertex_alive_[i]) continue;
+    remap[i] = static_cast<Index>(d.positions.size());
+    d.positions.push_back(pos_[i]);
+    d.velocities.push_back(vel_[i]);
+    d.constrained.push_back(constrained_[i]);
+    any_constrained = any_constrained || constrained_[i] != 0;
+    any_velocity = any_velocity || vel_[i].squaredNorm() > 0;
+  }
+  if (!any_velocity) d.velocities.clear();
+  if (!any_constrained) d.constrained.clear();
+  for (const auto& [name, values] : attrs_) {
+    auto& out = d.vertex_scalars[name];
+    for (std::size_t i = 0; i < pos_.size(); ++i) {
+      if (vertex_alive_[i]) out.push_back(values[i]);
+    }
+  }
+  for (std::size_t f = 0; f < tris_.size(); ++f) {
+    if (!face_alive_[f]) continue;
+    Tri t = tris_[f];
+    for (Index& v : t) v = remap[static_cast<std::size_t>(v)];
+    d.triangles.push_back(t);
+    d.labels.push_back(labels_[f]);
+  }
+  return d;
+}
+
+}  // namespace plateau

@@ -1,0 +1,30 @@
+// A dynamic uniform hash grid over triangle bounding boxes, for the local clearance queries of
+// rewrites: faces are inserted as they are created; removed faces stay in their cells and are
+// skipped by the caller (FoamMesh::alive).
+#pragma once
+
+#include <unordered_map>
+#include <vector>
+
+#include "plateau/mesh.hpp"
+
+namespace plateau {
+
+class FaceGrid {
+ public:
+  /// Grid of cell size `cell` holding every live face of `mesh`.
+  FaceGrid(const FoamMesh& mesh, double cell);
+  void insert(const FoamMesh& mesh, Index face);
+  /// Live faces whose box may overlap the box [lo, hi] (sorted, unique).
+  std::vector<Index> query(const FoamMesh& mesh, const Vec3& lo, const Vec3& hi) const;
+  [[nodiscard]] double cell() const { return cell_; }
+
+ private:
+  using Key = std::uint64_t;
+  [[nodiscard]] std::array<std::int64_t, 3> coord(const Vec3& x) const;
+  static Key key(std::int64_t i, std::int64_t j, std::int64_t k);
+  double cell_;
+  std::unordered_map<Key, std::vector<Index>> cells_;
+};
+
+}  // namespace plateau

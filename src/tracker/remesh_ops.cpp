@@ -1,0 +1,229 @@
+#include "tracker/remesh_ops.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+
+#include "plateau/geometry.hpp"
+#include "plateau/mesh.hpp"
+#include "tracker/face_grid.hpp"
+
+namespace plateau {
+
+namespace {
+
+constexpr double kDeg = std::numbers::pi / 180.0;
+
+std::string apply(FoamMesh& mesh, const Rewrite& r, const RewriteRules& rules, FaceGrid* grid) {
+  std::string why = check_rewrite(mesh, r, rules, grid);
+  if (!why.empty()) return why;
+  commit_rewrite(mesh, r, grid);
+  return {};
+}
+
+/// Neighbours of v across wire-boundary edges (edges with a single face).
+std::vector<Index> boundary_neighbors(const FoamMesh& mesh, Index v) {
+  std::vector<Index> out;
+  for (VertexId w : mesh.vertex_neighbors(VertexId(v))) {
+    if (mesh.edge_faces(VertexId(v), w).size() == 1) out.push_back(w.idx);
+  }
+  return out;
+}
+
+/// Neighbours of v across junction edges (three or more faces).
+std::vector<Index> border_neighbors(const FoamMesh& mesh, Index v) {
+  std::vector<Index> out;
+  for (VertexId w : mesh.vertex_neighbors(VertexId(v))) {
+    if (mesh.edge_faces(VertexId(v), w).size() >= 3) out.push_back(w.idx);
+  }
+  return out;
+}
+
+bool collinear(const Vec3& p, const Vec3& q, const Vec3& r) {
+  const Vec3 u = q - p;
+  const Vec3 w = r - p;
+  return u.cross(w).norm() <= 1e-9 * u.norm() * w.norm();
+}
+
+Tri replace(const Tri& t, Index from, Index to) {
+  Tri o = t;
+  for (Index& v : o) {
+    if (v == from) v = to;
+  }
+  return o;
+}
+
+double angle_at(const Vec3& apex, const Vec3& p, const Vec3& q) {
+  const Vec3 u = p - apex;
+  const Vec3 w = q - apex;
+  return std::atan2(u.cross(w).norm(), u.dot(w));
+}
+
+}  // namespace
+
+VertexRank vertex_rank(const FoamMesh& mesh, Index v) {
+  if (mesh.constrained(VertexId(v))) return VertexRank::Constrained;
+  const std::size_t n = vertex_regions(mesh, VertexId(v)).size();
+  if (n >= 4) return VertexRank::Quad;
+  if (n == 3) return VertexRank::Triple;
+  return VertexRank::Manifold;
+}
+
+RewriteRules rewrite_rules(const TrackerSettings& s) {
+  RewriteRules r;
+  r.min_angle_rad = s.min_angle_deg * kDeg;
+  r.max_angle_rad = s.max_angle_deg * kDeg;
+  r.min_area = s.min_area_ratio * s.edge_length * s.edge_length;
+  r.check_clearance = s.check_clearance;
+  return r;
+}
+
+std::string split_edge(FoamMesh& mesh, Index a, Index b, const RewriteRules& rules, FaceGrid* grid) {
+  const auto faces = mesh.edge_faces(VertexId(a), VertexId(b));
+  if (faces.empty()) return "no such edge";
+  const bool wire = faces.size() == 1;
+  if (wire) {
+    bool straight = false;
+    const Vec3& pa = mesh.position(VertexId(a));
+    const Vec3& pb = mesh.position(VertexId(b));
+    for (Index c : boundary_neighbors(mesh, a)) {
+      if (c != b && collinear(mesh.position(VertexId(c)), pa, pb)) straight = true;
+    }
+    for (Index c : boundary_neighbors(mesh, b)) {
+      if (c != a && collinear(pa, pb, mesh.position(VertexId(c)))) straight = true;
+    }
+    if (!straight) return "the wire is curved here: a midpoint would leave it";
+  }
+  Rewrite r;
+  Rewrite::NewVertex m;
+  m.weights = {{a, 0.5}, {b, 0.5}};
+  m.constrained = wire;
+  r.new_vertices.push_back(m);
+  for (FaceId f : faces) {
+    const Tri& t = mesh.tri(f);
+    r.remove_faces.push_back(f.idx);
+    r.add_faces.push_back({replace(t, b, -1), mesh.labels(f), f.idx});
+    r.add_faces.push_back({replace(t, a, -1), mesh.labels(f), f.idx});
+  }
+  return apply(mesh, r, rules, grid);
+}
+
+std::string collapse_edge(FoamMesh& mesh, Index a, Index b, const RewriteRules& rules, FaceGrid* grid) {
+  const auto faces = mesh.edge_faces(VertexId(a), VertexId(b));
+  if (faces.empty()) return "no such edge";
+  const VertexRank ra = vertex_rank(mesh, a);
+  const VertexRank rb = vertex_rank(mesh, b);
+  if (ra == VertexRank::Constrained && rb == VertexRank::Constrained) return "both ends are constrained";
+  Index keep = a;
+  Index gone = b;
+  if (rb > ra) std::swap(keep, gone);
+  const VertexRank rg = std::min(ra, rb);
+  const bool on_border = faces.size() >= 3;
+  if (rg >= VertexRank::Triple && !on_border) return "would merge two junction curves";
+  if (ra == rb && ra == VertexRank::Quad) return "would merge two quad points";
+  // The regions meeting at the removed vertex must all meet at the kept one.
+  const auto regions_keep = vertex_regions(mesh, VertexId(keep));
+  for (Label l : vertex_regions(mesh, VertexId(gone))) {
+    if (!std::binary_search(regions_keep.begin(), regions_keep.end(), l)) return "would change the regions meeting at a vertex";
+  }
+  // Link condition: the common neighbours are exactly the apices of the edge's faces.
+  std::vector<Index> apices;
+  for (FaceId f : faces) apices.push_back(opposite_vertex(mesh.tri(f), a, b));
+  std::sort(apices.begin(), apices.end());
+  apices.erase(std::unique(apices.begin(), apices.end()), apices.end());
+  const auto na = mesh.vertex_neighbors(VertexId(a));
+  const auto nb = mesh.vertex_neighbors(VertexId(b));
+  std::vector<Index> common;
+  for (VertexId w : na) {
+    if (std::binary_search(nb.begin(), nb.end(), w)) common.push_back(w.idx);
+  }
+  if (common != apices) return "link condition fails (the collapse would pinch the surface)";
+  // A wire-boundary vertex may not be dragged off the wire; a boundary edge between a free and a
+  // constrained vertex cannot exist, so only the rank order matters here.
+  Rewrite r;
+  Rewrite::NewVertex m;
+  if (ra == rb) {
+    m.weights = {{a, 0.5}, {b, 0.5}};
+  } else {
+    m.weights = {{keep, 1.0}};
+    m.position = mesh.position(VertexId(keep));
+  }
+  m.constrained = mesh.constrained(VertexId(keep));
+  r.new_vertices.push_back(m);
+  std::vector<Index> touched(mesh.vertex_faces(VertexId(a)).begin(), mesh.vertex_faces(VertexId(a)).end());
+  touched.insert(touched.end(), mesh.vertex_faces(VertexId(b)).begin(), mesh.vertex_faces(VertexId(b)).end());
+  std::sort(touched.begin(), touched.end());
+  touched.erase(std::unique(touched.begin(), touched.end()), touched.end());
+  for (Index f : touched) {
+    r.remove_faces.push_back(f);
+    if (std::binary_search(faces.begin(), faces.end(), FaceId(f))) continue;
+    Tri t = replace(replace(mesh.tri(FaceId(f)), a, -1), b, -1);
+    r.add_faces.push_back({t, mesh.labels(FaceId(f)), f});
+  }
+  r.remove_vertices = {a, b};
+  return apply(mesh, r, rules, grid);
+}
+
+std::string flip_edge(FoamMesh& mesh, Index a, Index b, const RewriteRules& rules, FaceGrid* grid) {
+  const auto faces = mesh.edge_faces(VertexId(a), VertexId(b));
+  if (faces.size() != 2) return "not a manifold edge";
+  FaceId f1 = faces[0];
+  FaceId f2 = faces[1];
+  if (edge_orientation(mesh.tri(f1), a, b) < 0) std::swap(f1, f2);
+  if (edge_orientation(mesh.tri(f1), a, b) != 1 || edge_orientation(mesh.tri(f2), a, b) != -1) return "faces not consistently oriented";
+  if (!(mesh.labels(f1) == mesh.labels(f2))) return "faces separate different regions";
+  if (mesh.vertex_faces(VertexId(a)).size() <= 3 || mesh.vertex_faces(VertexId(b)).size() <= 3) return "an endpoint would be left with too few faces";
+  const Index c = opposite_vertex(mesh.tri(f1), a, b);
+  const Index d = opposite_vertex(mesh.tri(f2), a, b);
+  if (c == d) return "degenerate pair";
+  if (!mesh.edge_faces(VertexId(c), VertexId(d)).empty()) return "the flipped edge exists already";
+  const Vec3& pa = mesh.position(VertexId(a));
+  const Vec3& pb = mesh.position(VertexId(b));
+  const Vec3& pc = mesh.position(VertexId(c));
+  const Vec3& pd = mesh.position(VertexId(d));
+  // Flip only nearly planar pairs that violate the Delaunay condition.
+  const Vec3 n1 = triangle_area_normal(pa, pb, pc).normalized();
+  const Vec3 n2 = triangle_area_normal(pb, pa, pd).normalized();
+  if (n1.dot(n2) < std::cos(20 * kDeg)) return "too curved to flip";
+  if (angle_at(pc, pa, pb) + angle_at(pd, pa, pb) <= std::numbers::pi + 1e-9) return "already Delaunay";
+  Rewrite r;
+  r.remove_faces = {f1.idx, f2.idx};
+  r.add_faces.push_back({{a, d, c}, mesh.labels(f1), f1.idx});
+  r.add_faces.push_back({{d, b, c}, mesh.labels(f1), f1.idx});
+  return apply(mesh, r, rules, grid);
+}
+
+std::string smooth_vertex(FoamMesh& mesh, Index v, double weight, const RewriteRules& rules, FaceGrid* grid) {
+  const VertexRank rank = vertex_rank(mesh, v);
+  const Vec3& x = mesh.position(VertexId(v));
+  Vec3 d = Vec3::Zero();
+  if (rank == VertexRank::Manifold) {
+    const auto nbrs = mesh.vertex_neighbors(VertexId(v));
+    if (nbrs.empty()) return "isolated";
+    Vec3 c = Vec3::Zero();
+    for (VertexId w : nbrs) c += mesh.position(w);
+    c /= static_cast<double>(nbrs.size());
+    const auto regs = vertex_regions(mesh, VertexId(v));
+    if (regs.size() != 2) return "not a single film";
+    Vec3 n = sheet_normal(mesh, VertexId(v), regs[0], regs[1]);
+    if (!(n.norm() > 0)) return "no normal";
+    n.normalize();
+    d = weight * (c - x);
+    d -= d.dot(n) * n;
+  } else if (rank == VertexRank::Triple) {
+    const auto bn = border_neighbors(mesh, v);
+    if (bn.size() != 2) return "not inside a single border curve";
+    const Vec3 p = mesh.position(VertexId(bn[0]));
+    const Vec3 q = mesh.position(VertexId(bn[1]));
+    const Vec3 t = (q - p).normalized();
+    d = weight * ((0.5 * (p + q) - x).dot(t)) * t;
+  } else {
+    return "held in place";
+  }
+  if (!(d.squaredNorm() > 0)) return "already in place";
+  Rewrite r;
+  r.moves.push_back({v, x + d});
+  return apply(mesh, r, rules, grid);
+}
+
+}  // namespace plateau

@@ -1,0 +1,40 @@
+// Remeshing operators without topology change. Each builds a Rewrite (or refuses with a reason)
+// and is committed through the one checked primitive.
+#pragma once
+
+#include <string>
+
+#include "plateau/rewrite.hpp"
+#include "plateau/tracker.hpp"
+
+namespace plateau {
+
+class FoamMesh;
+class FaceGrid;
+
+/// How firmly a vertex is held in place: a collapse keeps the higher-ranked endpoint.
+enum class VertexRank : int { Manifold = 0, Triple = 1, Quad = 2, Constrained = 3 };
+VertexRank vertex_rank(const FoamMesh& mesh, Index v);
+
+RewriteRules rewrite_rules(const TrackerSettings& s);
+
+/// Split edge (a, b) of any valence at its midpoint. A wire-boundary edge is split only where the
+/// wire is straight (its neighbouring boundary edges are collinear), so the new vertex lies on it.
+/// Returns the reason for refusal, or "" after committing.
+std::string split_edge(FoamMesh& mesh, Index a, Index b, const RewriteRules& rules, FaceGrid* grid);
+
+/// Collapse edge (a, b): the higher-ranked endpoint stays where it is (both free manifold: the
+/// midpoint). Refused between two junction vertices unless the edge lies on their border, between
+/// two constrained vertices, when the link condition fails, or when it would change the set of
+/// regions meeting at the kept vertex.
+std::string collapse_edge(FoamMesh& mesh, Index a, Index b, const RewriteRules& rules, FaceGrid* grid);
+
+/// Flip a manifold edge whose two faces have the same labels, if that makes the pair Delaunay.
+std::string flip_edge(FoamMesh& mesh, Index a, Index b, const RewriteRules& rules, FaceGrid* grid);
+
+/// Move a free vertex part of the way to the centroid of its neighbours, tangentially (manifold
+/// vertices: in the tangent plane; Plateau-border vertices: along the border). Quad and constrained
+/// vertices stay.
+std::string smooth_vertex(FoamMesh& mesh, Index v, double weight, const RewriteRules& rules, FaceGrid* grid);
+
+}  // namespace plateau

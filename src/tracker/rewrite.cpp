@@ -1,0 +1,223 @@
+#include "plateau/rewrite.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+#include <unordered_set>
+
+#include "plateau/error.hpp"
+#include "plateau/geometry.hpp"
+#include "plateau/intersect.hpp"
+#include "plateau/mesh.hpp"
+#include "tracker/face_grid.hpp"
+
+namespace plateau {
+
+namespace {
+
+struct Quality {
+  double min_angle;
+  double max_angle;
+  double area;
+};
+
+Quality triangle_quality(const Vec3& a, const Vec3& b, const Vec3& c) {
+  const std::array<Vec3, 3> x{a, b, c};
+  Quality q{std::numbers::pi, 0, triangle_area(a, b, c)};
+  for (int k = 0; k < 3; ++k) {
+    const Vec3 u = x[(k + 1) % 3] - x[k];
+    const Vec3 v = x[(k + 2) % 3] - x[k];
+    const double ang = std::atan2(u.cross(v).norm(), u.dot(v));
+    q.min_angle = std::min(q.min_angle, ang);
+    q.max_angle = std::max(q.max_angle, ang);
+  }
+  return q;
+}
+
+/// The mesh as it will be after the rewrite, seen through the few vertices and faces it touches.
+struct Preview {
+  const FoamMesh& mesh;
+  const Rewrite& r;
+  std::vector<Vec3> new_pos;
+  std::vector<std::pair<Index, Vec3>> moves;  // sorted by vertex
+
+  Preview(const FoamMesh& m, const Rewrite& rw) : mesh(m), r(rw) {
+    for (const auto& nv : r.new_vertices) {
+      Vec3 p = Vec3::Zero();
+      for (const auto& [v, w] : nv.weights) p += w * mesh.position(VertexId(v));
+      new_pos.push_back(nv.position ? *nv.position : p);
+    }
+    moves = r.moves;
+    std::sort(moves.begin(), moves.end(), [](const auto& x, const auto& y) { return x.first < y.first; });
+  }
+  [[nodiscard]] Vec3 position(Index k) const {
+    if (k < 0) return new_pos[static_cast<std::size_t>(-1 - k)];
+    auto it = std::lower_bound(moves.begin(), moves.end(), k, [](const auto& m, Index v) { return m.first < v; });
+    if (it != moves.end() && it->first == k) return it->second;
+    return mesh.position(VertexId(k));
+  }
+};
+
+}  // namespace
+
+std::string check_rewrite(const FoamMesh& mesh, const Rewrite& r, const RewriteRules& rules, const FaceGrid* grid) {
+  const Preview pv(mesh, r);
+  std::unordered_set<Index> removed(r.remove_faces.begin(), r.remove_faces.end());
+  for (Index f : r.remove_faces) {
+    if (!mesh.alive(FaceId(f))) return "removes a face that does not exist";
+  }
+  for (const auto& [v, p] : r.moves) {
+    if (!mesh.alive(VertexId(v))) return "moves a vertex that does not exist";
+    if (mesh.constrained(VertexId(v)) && p != mesh.position(VertexId(v))) return "moves a constrained vertex";
+    if (!std::isfinite(p.x()) || !std::isfinite(p.y()) || !std::isfinite(p.z())) return "moves a vertex to a non-finite position";
+  }
+  // Worst quality among the faces being replaced (for relative quality).
+  double worst_min_angle = std::numbers::pi;
+  double worst_max_angle = 0;
+  double smallest_area = std::numeric_limits<double>::infinity();
+  for (Index f : r.remove_faces) {
+    const Tri& t = mesh.tri(FaceId(f));
+    const Quality q = triangle_quality(mesh.position(VertexId(t[0])), mesh.position(VertexId(t[1])),
+                                       mesh.position(VertexId(t[2])));
+    worst_min_angle = std::min(worst_min_angle, q.min_angle);
+    worst_max_angle = std::max(worst_max_angle, q.max_angle);
+    smallest_area = std::min(smallest_area, q.area);
+  }
+  // Faces whose geometry changes: the new ones, and the untouched faces of moved vertices.
+  struct Checked {
+    std::array<Index, 3> v;
+    Index parent;
+  };
+  std::vector<Checked> changed;
+  for (const auto& nf : r.add_faces) {
+    if (nf.labels.front == nf.labels.back) return "a new face has the same region on both sides";
+    if (nf.v[0] == nf.v[1] || nf.v[1] == nf.v[2] || nf.v[0] == nf.v[2]) return "a new face repeats a vertex";
+    changed.push_back({nf.v, nf.parent});
+  }
+  for (const auto& [v, p] : r.moves) {
+    for (Index f : mesh.vertex_faces(VertexId(v))) {
+      if (!removed.count(f)) changed.push_back({mesh.tri(FaceId(f)), f});
+    }
+  }
+  for (const Checked& c : changed) {
+    const Vec3 a = pv.position(c.v[0]);
+    const Vec3 b = pv.position(c.v[1]);
+    const Vec3 d = pv.position(c.v[2]);
+    const Quality q = triangle_quality(a, b, d);
+    const bool relax = rules.relative_quality && !r.remove_faces.empty();
+    if (q.area < rules.min_area && !(relax && q.area >= smallest_area)) return "would create a triangle below the minimum area";
+    if (q.min_angle < rules.min_angle_rad && !(relax && q.min_angle >= worst_min_angle)) return "would create a triangle angle below the minimum";
+    if (q.max_angle > rules.max_angle_rad && !(relax && q.max_angle <= worst_max_angle)) return "would create a triangle angle above the maximum";
+    if (c.parent >= 0) {
+      const Tri& t = mesh.tri(FaceId(c.parent));
+      const Vec3 n0 = triangle_area_normal(mesh.position(VertexId(t[0])), mesh.position(VertexId(t[1])),
+                                           mesh.position(VertexId(t[2])));
+      const Vec3 n1 = triangle_area_normal(a, b, d);
+      const double cosang = n0.dot(n1) / (n0.norm() * n1.norm());
+      if (!(cosang > std::cos(rules.max_normal_turn_rad))) return "would flip or fold a triangle";
+    }
+  }
+  // No new face may duplicate a face that stays, or another new face.
+  std::vector<std::array<Index, 3>> keys;
+  for (const auto& nf : r.add_faces) {
+    std::array<Index, 3> k = nf.v;
+    std::sort(k.begin(), k.end());
+    keys.push_back(k);
+    if (k[0] < 0) continue;  // uses a new vertex: cannot duplicate an existing face
+    for (Index f : mesh.vertex_faces(VertexId(k[0]))) {
+      if (removed.count(f)) continue;
+      std::array<Index, 3> o = mesh.tri(FaceId(f));
+      std::sort(o.begin(), o.end());
+      if (o == k) return "would duplicate an existing face";
+    }
+  }
+  std::sort(keys.begin(), keys.end());
+  if (std::adjacent_find(keys.begin(), keys.end()) != keys.end()) return "adds the same face twice";
+
+  if (rules.check_clearance && grid != nullptr) {
+    // Exact test of every changed face against every face that stays, in a local scratch
+    // position array (existing vertices keep their ids; new ones are appended).
+    std::vector<Vec3> pos;
+    std::vector<Index> local_of;  // scratch index → global id (or -1-k for new)
+    auto local = [&](Index g, std::unordered_map<Index, Index>& map) {
+      auto it = map.find(g);
+      if (it != map.end()) return it->second;
+      const Index id = static_cast<Index>(pos.size());
+      pos.push_back(pv.position(g));
+      map.emplace(g, id);
+      return id;
+    };
+    std::unordered_map<Index, Index> map;
+    std::unordered_set<Index> moved_faces;
+    for (const auto& [v, p] : r.moves)
+      for (Index f : mesh.vertex_faces(VertexId(v))) moved_faces.insert(f);
+    for (const Checked& c : changed) {
+      const Tri tc{local(c.v[0], map), local(c.v[1], map), local(c.v[2], map)};
+      Vec3 lo = pos[tc[0]], hi = pos[tc[0]];
+      for (int k = 1; k < 3; ++k) {
+        lo = lo.cwiseMin(pos[tc[k]]);
+        hi = hi.cwiseMax(pos[tc[k]]);
+      }
+      for (Index f : grid->query(mesh, lo, hi)) {
+        if (removed.count(f) || moved_faces.count(f)) continue;  // moved faces are in `changed`
+        const Tri& t = mesh.tri(FaceId(f));
+        // Boxes apart: no contact possible (closed boxes, so touching still goes to the exact test).
+        Vec3 flo = pv.position(t[0]), fhi = flo;
+        for (int k = 1; k < 3; ++k) {
+          flo = flo.cwiseMin(pv.position(t[k]));
+          fhi = fhi.cwiseMax(pv.position(t[k]));
+        }
+        if ((flo.array() > hi.array()).any() || (fhi.array() < lo.array()).any()) continue;
+        const Tri to{local(t[0], map), local(t[1], map), local(t[2], map)};
+        if (triangles_intersect(tc, to, pos)) return "would make films cross";
+      }
+    }
+    // Changed faces among themselves.
+    std::vector<Tri> ct;
+    for (const Checked& c : changed) ct.push_back({local(c.v[0], map), local(c.v[1], map), local(c.v[2], map)});
+    for (std::size_t i = 0; i < ct.size(); ++i)
+      for (std::size_t j = i + 1; j < ct.size(); ++j)
+        if (triangles_intersect(ct[i], ct[j], pos)) return "would make films cross";
+  }
+  return {};
+}
+
+RewriteResult commit_rewrite(FoamMesh& mesh, const Rewrite& r, FaceGrid* grid) {
+  RewriteResult out;
+  // New vertices first (weights refer to the old state).
+  std::vector<std::pair<std::string, double>> attr_values;
+  for (const auto& nv : r.new_vertices) {
+    Vec3 p = Vec3::Zero();
+    Vec3 u = Vec3::Zero();
+    for (const auto& [v, w] : nv.weights) {
+      p += w * mesh.position(VertexId(v));
+      u += w * mesh.velocity(VertexId(v));
+    }
+    attr_values.clear();
+    for (const auto& [name, values] : mesh.vertex_attributes()) {
+      double a = 0;
+      for (const auto& [v, w] : nv.weights) a += w * values[v];
+      attr_values.emplace_back(name, a);
+    }
+    const VertexId id = mesh.add_vertex(nv.position ? *nv.position : p, u, nv.constrained);
+    for (const auto& [name, a] : attr_values) mesh.vertex_attribute(name)[id.idx] = a;
+    out.new_vertices.push_back(id.idx);
+  }
+  for (Index f : r.remove_faces) mesh.remove_face(FaceId(f));
+  for (const auto& [v, p] : r.moves) mesh.position(VertexId(v)) = p;
+  for (const auto& nf : r.add_faces) {
+    Tri t;
+    for (int k = 0; k < 3; ++k) t[k] = nf.v[k] >= 0 ? nf.v[k] : out.new_vertices[static_cast<std::size_t>(-1 - nf.v[k])];
+    const FaceId f = mesh.add_face(t, nf.labels);
+    out.new_faces.push_back(f.idx);
+    if (grid) grid->insert(mesh, f.idx);
+  }
+  if (grid) {
+    for (const auto& [v, p] : r.moves)
+      for (Index f : mesh.vertex_faces(VertexId(v))) grid->insert(mesh, f);
+  }
+  for (Index v : r.remove_vertices) mesh.remove_vertex(VertexId(v));
+  return out;
+}
+
+}  // namespace plateau
