@@ -35,8 +35,10 @@ double total_area(const FoamMesh& mesh);
 /// ∂A/∂x_i for every vertex: the sum over every incident triangle (manifold, triple or quad
 /// vertex alike) of that triangle's area gradient. Parallel, deterministic.
 std::vector<Vec3> area_gradient(const FoamMesh& mesh);
-/// Lumped mass of each vertex: one third of the area of its incident triangles (barycentric
-/// lumping; films have unit mass per unit area).
+/// Lumped mass of each vertex: its mixed Voronoi area summed over every incident triangle (of any
+/// film: junction vertices carry the mass of all their sheets); films have unit mass per unit
+/// area. Unlike barycentric thirds, ∇A/m then approximates the mean curvature normal pointwise on
+/// irregular meshes. The masses sum to the total area.
 std::vector<double> lumped_masses(const FoamMesh& mesh);
 
 /// Signed volume of every region (indexed by label, size regions().size() or label_bound(),

@@ -84,6 +84,26 @@ std::vector<Vec3> area_gradient(const FoamMesh& mesh) {
   return grad;
 }
 
+namespace {
+
+/// The mixed Voronoi share of triangle (x0, x1, x2) belonging to corner 0 (Meyer et al.): the
+/// Voronoi area when the triangle is not obtuse, else half or a quarter of its area.
+double mixed_voronoi_share(const Vec3& x0, const Vec3& x1, const Vec3& x2) {
+  const Vec3 e1 = x1 - x0;
+  const Vec3 e2 = x2 - x0;
+  const Vec3 e12 = x2 - x1;
+  const double twice_area = e1.cross(e2).norm();
+  if (!(twice_area > 0)) return 0.0;
+  const double area = 0.5 * twice_area;
+  if (e1.dot(e2) < 0) return 0.5 * area;                        // obtuse at this corner
+  if (e1.dot(e12) > 0 || e2.dot(e12) < 0) return 0.25 * area;   // obtuse at another corner
+  const double cot1 = -e1.dot(e12) / twice_area;  // angle at x1 (between x0-x1 and x2-x1)
+  const double cot2 = e2.dot(e12) / twice_area;   // angle at x2
+  return (e2.squaredNorm() * cot1 + e1.squaredNorm() * cot2) / 8.0;
+}
+
+}  // namespace
+
 std::vector<double> lumped_masses(const FoamMesh& mesh) {
   const Index nv = mesh.vertex_slots();
   std::vector<double> m(static_cast<std::size_t>(nv), 0.0);
@@ -94,11 +114,11 @@ std::vector<double> lumped_masses(const FoamMesh& mesh) {
       if (!mesh.alive(VertexId(v))) continue;
       double s = 0;
       for (Index f : mesh.vertex_faces(VertexId(v))) {
-        const Tri& t = tris[static_cast<std::size_t>(f)];
-        s += triangle_area(pos[static_cast<std::size_t>(t[0])], pos[static_cast<std::size_t>(t[1])],
-                           pos[static_cast<std::size_t>(t[2])]);
+        const Tri& t = tris[f];
+        const int k = t[0] == v ? 0 : (t[1] == v ? 1 : 2);
+        s += mixed_voronoi_share(pos[t[k]], pos[t[(k + 1) % 3]], pos[t[(k + 2) % 3]]);
       }
-      m[static_cast<std::size_t>(v)] = s / 3.0;
+      m[v] = s;
     }
   });
   return m;

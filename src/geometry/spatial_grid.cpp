@@ -1,0 +1,132 @@
+#include "geometry/spatial_grid.hpp"
+
+#include <tbb/parallel_for.h>
+#include <tbb/parallel_sort.h>
+
+#include <algorithm>
+#include <cmath>
+
+#include "plateau/error.hpp"
+
+namespace plateau::spatial {
+
+namespace {
+
+constexpr int kAxisBits = 21;
+constexpr std::int64_t kMaxDim = std::int64_t{1} << (kAxisBits - 1);
+
+struct Entry {
+  std::uint64_t key;
+  Index item;
+  bool operator<(const Entry& o) const { return key != o.key ? key < o.key : item < o.item; }
+};
+
+}  // namespace
+
+Box triangle_box(const Vec3& a, const Vec3& b, const Vec3& c) {
+  Box box;
+  box.lo = a.cwiseMin(b).cwiseMin(c);
+  box.hi = a.cwiseMax(b).cwiseMax(c);
+  return box;
+}
+
+BoxGrid::BoxGrid(std::span<const Box> boxes, std::size_t max_cells_per_box) {
+  cell_begin_.push_back(0);
+  const std::size_t n = boxes.size();
+  large_flag_.assign(n, 0);
+  if (n == 0) return;
+
+  Vec3 lo = boxes[0].lo;
+  Vec3 hi = boxes[0].hi;
+  std::vector<double> extents(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    const Box& b = boxes[i];
+    PLATEAU_ASSERT(b.lo.allFinite() && b.hi.allFinite(), "BoxGrid: non-finite box");
+    lo = lo.cwiseMin(b.lo);
+    hi = hi.cwiseMax(b.hi);
+    extents[i] = (b.hi - b.lo).maxCoeff();
+  }
+  auto mid = extents.begin() + static_cast<std::ptrdiff_t>(n / 2);
+  std::nth_element(extents.begin(), mid, extents.end());
+  const double span = (hi - lo).maxCoeff();
+  double cell = *mid;
+  if (!(cell > 0.0)) cell = span / std::cbrt(static_cast<double>(n));
+  if (!(cell > 0.0)) cell = 1.0;
+  while (span / cell >= static_cast<double>(kMaxDim - 1)) cell *= 2.0;
+  cell_ = cell;
+  inv_cell_ = 1.0 / cell;
+  origin_ = lo;
+  for (int a = 0; a < 3; ++a) {
+    dims_[a] = static_cast<std::int64_t>(std::floor((hi[a] - lo[a]) * inv_cell_)) + 1;
+    dims_[a] = std::clamp<std::int64_t>(dims_[a], 1, kMaxDim);
+  }
+
+  // Cell ranges of every box; boxes covering too many cells are set aside.
+  std::vector<std::size_t> counts(n + 1, 0);
+  tbb::parallel_for(std::size_t{0}, n, [&](std::size_t i) {
+    std::size_t cells = 1;
+    for (int a = 0; a < 3; ++a) {
+      const auto extent = coord(boxes[i].hi[a], a) - coord(boxes[i].lo[a], a) + 1;
+      cells *= static_cast<std::size_t>(extent);
+    }
+    if (cells > max_cells_per_box) {
+      large_flag_[i] = 1;
+      cells = 0;
+    }
+    counts[i + 1] = cells;
+  });
+  for (std::size_t i = 0; i < n; ++i) {
+    if (large_flag_[i]) large_.push_back(static_cast<Index>(i));
+    counts[i + 1] += counts[i];
+  }
+
+  std::vector<Entry> entries(counts[n]);
+  tbb::parallel_for(std::size_t{0}, n, [&](std::size_t i) {
+    if (large_flag_[i]) return;
+    const Box& b = boxes[i];
+    const std::int64_t i0 = coord(b.lo.x(), 0), i1 = coord(b.hi.x(), 0);
+    const std::int64_t j0 = coord(b.lo.y(), 1), j1 = coord(b.hi.y(), 1);
+    const std::int64_t k0 = coord(b.lo.z(), 2), k1 = coord(b.hi.z(), 2);
+    std::size_t out = counts[i];
+    for (std::int64_t ci = i0; ci <= i1; ++ci) {
+      for (std::int64_t cj = j0; cj <= j1; ++cj) {
+        for (std::int64_t ck = k0; ck <= k1; ++ck) {
+          entries[out++] = Entry{key(ci, cj, ck), static_cast<Index>(i)};
+        }
+      }
+    }
+  });
+  tbb::parallel_sort(entries.begin(), entries.end());
+
+  items_.reserve(entries.size());
+  for (std::size_t s = 0; s < entries.size();) {
+    std::size_t e = s + 1;
+    while (e < entries.size() && entries[e].key == entries[s].key) ++e;
+    if (e - s >= 2) {
+      cell_keys_.push_back(entries[s].key);
+      for (std::size_t t = s; t < e; ++t) items_.push_back(entries[t].item);
+      cell_begin_.push_back(items_.size());
+    }
+    s = e;
+  }
+}
+
+std::int64_t BoxGrid::coord(double x, int axis) const {
+  // Monotone in x, so overlapping boxes always get overlapping cell ranges.
+  const double t = std::floor((x - origin_[axis]) * inv_cell_);
+  if (!(t > 0.0)) return 0;
+  const double top = static_cast<double>(dims_[axis] - 1);
+  return t >= top ? dims_[axis] - 1 : static_cast<std::int64_t>(t);
+}
+
+std::uint64_t BoxGrid::key(std::int64_t i, std::int64_t j, std::int64_t k) const {
+  return (static_cast<std::uint64_t>(i) << (2 * kAxisBits)) |
+         (static_cast<std::uint64_t>(j) << kAxisBits) | static_cast<std::uint64_t>(k);
+}
+
+bool BoxGrid::owns_pair(std::size_t c, const Box& a, const Box& b) const {
+  const Vec3 corner = a.lo.cwiseMax(b.lo);
+  return key(coord(corner.x(), 0), coord(corner.y(), 1), coord(corner.z(), 2)) == cell_keys_[c];
+}
+
+}  // namespace plateau::spatial

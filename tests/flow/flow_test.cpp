@@ -1,0 +1,145 @@
+#include <gtest/gtest.h>
+
+#include "fixtures.hpp"
+#include "plateau/edges.hpp"
+#include "plateau/flow.hpp"
+#include "plateau/generators.hpp"
+#include "plateau/geometry.hpp"
+#include "plateau/mesh.hpp"
+#include "plateau/tracker.hpp"
+
+using namespace plateau;
+
+namespace {
+
+GeneratedScene prepared(GeneratedScene s) {
+  for (Label r : s.open_regions) s.mesh.regions().set_open(r);
+  const auto v = region_volumes(s.mesh);
+  for (Label r : s.mesh.regions().closed()) s.mesh.regions()[r].target_volume = v[r];
+  return s;
+}
+
+double relax_triple_rms(JunctionRule rule) {
+  GeneratedScene s = prepared(make_double_bubble(8, 2.0612));
+  FlowSettings fs;
+  fs.dt = 0.03;
+  fs.damping = 0.8;
+  fs.junction_rule = rule;
+  const TrackerSettings ts = resolve_tracker_settings({}, s.mesh);
+  for (int i = 0; i < 200; ++i) {
+    track(s.mesh, ts);
+    flow_step(s.mesh, fs);
+  }
+  s.mesh.validate();
+  EXPECT_LT(max_volume_drift(s.mesh), rule == JunctionRule::ConstraintGradient ? 1e-12 : 1e-6);
+  return measure_plateau_angles(s.mesh, build_edges(s.mesh)).triple_rms_deg;
+}
+
+}  // namespace
+
+TEST(VolumeCorrection, RestoresEveryRegionAtOnce) {
+  for (JunctionRule rule : {JunctionRule::ConstraintGradient, JunctionRule::LeastSquares, JunctionRule::NeighborAverage}) {
+    GeneratedScene s = prepared(make_double_bubble(4, 2.0));
+    s.mesh.regions()[1].target_volume = 2.1;
+    s.mesh.regions()[2].target_volume = 1.9;
+    FlowSettings fs;
+    fs.junction_rule = rule;
+    fs.volume_iterations = 8;
+    const double err = correct_volumes(s.mesh, fs, 0.0);
+    const auto v = region_volumes(s.mesh);
+    // The constraint-gradient rule is Newton's method on the exact constraint Jacobian; the
+    // other two use the paper's area matrix and converge linearly (about 20x per pass here).
+    const double tol = rule == JunctionRule::ConstraintGradient ? 1e-12 : 2e-6;
+    EXPECT_NEAR(v[1], 2.1, tol * 2.1) << static_cast<int>(rule);
+    EXPECT_NEAR(v[2], 1.9, tol * 1.9) << static_cast<int>(rule);
+    EXPECT_LT(err, tol);
+    s.mesh.validate();
+  }
+}
+
+TEST(VolumeCorrection, ConstraintGradientConvergesQuadratically) {
+  GeneratedScene s = prepared(make_cube_bubble(6, 1.0));
+  s.mesh.regions()[1].target_volume = 1.2;
+  FlowSettings fs;
+  fs.volume_iterations = 1;
+  const double e1 = correct_volumes(s.mesh, fs, 0.0);
+  const double e2 = correct_volumes(s.mesh, fs, 0.0);
+  EXPECT_LT(e1, 0.01);
+  EXPECT_LT(e2, 10 * e1 * e1);
+}
+
+TEST(VolumeCorrection, ClusterWithoutAirIsNotSingular) {
+  // Two closed regions that fill space between them only (air 0 never touches region 2): the
+  // inner bubble 2 sits inside 1. Nested cubes via the cell complex: 3x3x3 with the centre 2.
+  std::vector<Label> cells(27, 1);
+  cells[13] = 2;
+  GeneratedScene s;
+  s.mesh = make_cell_complex(3, 3, 3, cells, 1.0, 2);
+  s.open_regions = {0};
+  s = prepared(std::move(s));
+  s.mesh.regions()[2].target_volume = 1.1;
+  FlowSettings fs;
+  fs.volume_iterations = 6;
+  correct_volumes(s.mesh, fs, 0.0);
+  EXPECT_NEAR(region_volumes(s.mesh)[2], 1.1, 1e-9);
+  EXPECT_NEAR(region_volumes(s.mesh)[1], 26.0, 1e-9);
+}
+
+TEST(Flow, GravityAcceleratesTheCentreOfMassExactly) {
+  // ∇A sums to zero over a mesh (translation invariance): the momentum change of one step from
+  // rest is dt·M·g whatever the shape, without volume correction.
+  GeneratedScene s = prepared(make_cube_bubble(4, 1.0));
+  for (VertexId v : s.mesh.vertices()) s.mesh.position(v) += 0.05 * Vec3(std::sin(v.idx), std::cos(3.0 * v.idx), 0);
+  FlowSettings fs;
+  fs.dt = 0.001;
+  fs.gravity = Vec3(0, 0, -9.81);
+  fs.volume_correction = false;
+  const auto m = lumped_masses(s.mesh);
+  double total = 0;
+  for (VertexId v : s.mesh.vertices()) total += m[v.idx];
+  flow_step(s.mesh, fs);
+  Vec3 p = Vec3::Zero();
+  for (VertexId v : s.mesh.vertices()) p += m[v.idx] * s.mesh.velocity(v);
+  EXPECT_NEAR((p - fs.dt * total * fs.gravity).norm(), 0.0, 1e-12);
+}
+
+TEST(Flow, ConstrainedVerticesFollowTheirScript) {
+  GeneratedScene s = prepared(make_catenoid(16));
+  for (VertexId v : s.mesh.vertices()) {
+    if (s.mesh.constrained(v) && s.mesh.position(v).z() > 0) s.mesh.velocity(v) = Vec3(0, 0, 0.1);
+  }
+  FoamMesh before = s.mesh;
+  FlowSettings fs;
+  fs.dt = 0.005;
+  for (int i = 0; i < 10; ++i) flow_step(s.mesh, fs);
+  for (VertexId v : s.mesh.vertices()) {
+    if (!before.constrained(v)) continue;
+    const Vec3 expect = before.position(v) + 10 * fs.dt * before.velocity(v);
+    EXPECT_NEAR((s.mesh.position(v) - expect).norm(), 0.0, 1e-12);
+  }
+}
+
+TEST(Flow, SubStepsAboveTheStabilityBound) {
+  GeneratedScene s = prepared(make_cube_bubble(8, 1.0));
+  FlowSettings fs;
+  const double bound = stable_time_step(s.mesh, fs.surface_tension);
+  fs.dt = 3 * bound;
+  std::vector<std::string> log;
+  const StepReport r = flow_step(s.mesh, fs, [&](const std::string& l) { log.push_back(l); });
+  EXPECT_GE(r.substeps, 4);
+  EXPECT_EQ(log.size(), 1u);
+  fs.adaptive_substeps = false;
+  EXPECT_THROW(flow_step(s.mesh, fs), std::exception);
+}
+
+TEST(Flow, ConstraintGradientRuleGivesTheBestPlateauAngles) {
+  // The least-squares and neighbour-average rules displace junction vertices in directions that
+  // are not the volume gradient there, so their steady states are not the discrete constrained
+  // minimum and the Plateau angles are biased; the constraint-gradient rule has no such bias.
+  const double g = relax_triple_rms(JunctionRule::ConstraintGradient);
+  const double ls = relax_triple_rms(JunctionRule::LeastSquares);
+  const double avg = relax_triple_rms(JunctionRule::NeighborAverage);
+  EXPECT_LT(g, ls);
+  EXPECT_LT(g, avg);
+  std::printf("triple RMS: gradient %.3f, least squares %.3f, average %.3f\n", g, ls, avg);
+}

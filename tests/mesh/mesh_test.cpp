@@ -1,0 +1,159 @@
+#include <gtest/gtest.h>
+
+#include <numbers>
+
+#include "fixtures.hpp"
+#include "plateau/error.hpp"
+#include "plateau/generators.hpp"
+#include "plateau/geometry.hpp"
+#include "plateau/mesh.hpp"
+#include "plateau/mesh_data.hpp"
+
+using namespace plateau;
+
+namespace {
+
+std::string validate_message(const FoamMesh& m, ValidateOptions opt = {}) {
+  try {
+    m.validate(opt);
+  } catch (const TopologyError& e) {
+    return e.what();
+  }
+  return {};
+}
+
+}  // namespace
+
+TEST(FoamMesh, SingleTriangleNeedsConstrainedBoundary) {
+  FoamMesh m;
+  m.add_vertex(Vec3(0, 0, 0), Vec3::Zero(), true);
+  m.add_vertex(Vec3(1, 0, 0), Vec3::Zero(), true);
+  m.add_vertex(Vec3(0, 1, 0), Vec3::Zero(), false);
+  m.add_face({0, 1, 2}, {0, 1});
+  m.regions().set_open(1);
+  EXPECT_NE(validate_message(m).find("single face"), std::string::npos);
+  m.set_constrained(VertexId(2), true);
+  EXPECT_EQ(validate_message(m), "");
+}
+
+TEST(FoamMesh, TetrahedralBubbleIsValidWithVolumeOneSixth) {
+  FoamMesh m = fixtures::tetrahedral_bubble();
+  EXPECT_EQ(validate_message(m, {.check_intersections = true}), "");
+  const auto v = region_volumes(m);
+  EXPECT_NEAR(v[1], 1.0 / 6.0, 1e-15);
+  EXPECT_EQ(m.num_vertices(), 4);
+  EXPECT_EQ(m.num_faces(), 4);
+}
+
+TEST(FoamMesh, DetectsInconsistentOrientation) {
+  FoamMesh m = fixtures::tetrahedral_bubble();
+  // Reversing the vertex order alone (keeping labels) breaks the closed orientation of region 1.
+  FoamMesh bad;
+  for (VertexId v : m.vertices()) bad.add_vertex(m.position(v));
+  bad.add_face({0, 1, 2}, {0, 1});
+  bad.add_face({0, 1, 3}, {0, 1});
+  bad.add_face({0, 3, 2}, {0, 1});
+  bad.add_face({1, 2, 3}, {0, 1});
+  bad.regions().set_closed(1, 1.0 / 6.0);
+  EXPECT_NE(validate_message(bad).find("not closed or not consistently oriented"), std::string::npos);
+  // Flipping a face completely (order and labels) describes the same film: still valid.
+  m.flip_orientation(FaceId(2));
+  EXPECT_EQ(validate_message(m), "");
+}
+
+TEST(FoamMesh, DetectsInvertedClosedRegion) {
+  FoamMesh m = fixtures::tetrahedral_bubble();
+  for (FaceId f : m.faces()) m.set_labels(f, m.labels(f).flipped());
+  // Now every normal points into region 1: the closed "bubble" has negative volume.
+  EXPECT_NE(validate_message(m).find("positive volume"), std::string::npos);
+}
+
+TEST(FoamMesh, DetectsSameLabelAndDuplicatesAndOrphans) {
+  FoamMesh m = fixtures::tetrahedral_bubble();
+  m.set_labels(FaceId(0), {1, 1});
+  EXPECT_NE(validate_message(m).find("same region 1 on both sides"), std::string::npos);
+  FoamMesh d = fixtures::tetrahedral_bubble();
+  d.add_face({0, 1, 2}, {1, 0});
+  EXPECT_NE(validate_message(d).find("duplicate"), std::string::npos);
+  FoamMesh o = fixtures::tetrahedral_bubble();
+  o.add_vertex(Vec3(5, 5, 5));
+  EXPECT_NE(validate_message(o).find("orphan"), std::string::npos);
+}
+
+TEST(FoamMesh, DetectsZeroAreaAndNonFinite) {
+  FoamMesh m = fixtures::tetrahedral_bubble();
+  m.position(VertexId(3)) = Vec3(0.5, 0.5, 0);  // face (1,2,3) becomes collinear
+  EXPECT_NE(validate_message(m).find("zero area"), std::string::npos);
+  FoamMesh n = fixtures::tetrahedral_bubble();
+  n.velocity(VertexId(1)) = Vec3(std::nan(""), 0, 0);
+  EXPECT_NE(validate_message(n).find("velocity is not finite"), std::string::npos);
+}
+
+TEST(FoamMesh, ThreeFaceFanIsAPlateauBorder) {
+  const double third = 2 * std::numbers::pi / 3;
+  FoamMesh m = fixtures::three_face_fan({0, third, 2 * third});
+  EXPECT_EQ(validate_message(m), "");
+  const EdgeList e = build_edges(m);
+  const auto j = count_junctions(m, e);
+  EXPECT_EQ(j.triple_edges, 1);
+  EXPECT_EQ(j.max_faces_per_edge, 3);
+  EXPECT_EQ(classify_vertex(m, VertexId(0)), VertexClass::Triple);
+  // Relabelling one film so that the wedges disagree is caught by the wedge check.
+  m.set_labels(FaceId(1), m.labels(FaceId(1)).flipped());
+  EXPECT_FALSE(validate_message(m).empty());
+}
+
+TEST(FoamMesh, JunctionEdgeNeedsThreeRegions) {
+  FoamMesh m;
+  for (int i = 0; i < 2; ++i) m.add_vertex(Vec3(0, 0, i), Vec3::Zero(), true);
+  const double angles[4] = {0, 1.5, 3.1, 4.6};
+  for (double a : angles) m.add_vertex(Vec3(std::cos(a), std::sin(a), 0.5), Vec3::Zero(), true);
+  // Four films alternating between regions 0 and 1 around one edge: valid orientation, but
+  // four faces separate only two regions.
+  for (int k = 0; k < 4; ++k) m.add_face({1, 0, 2 + k}, k % 2 == 0 ? FaceLabels{1, 0} : FaceLabels{0, 1});
+  m.regions().set_open(1);
+  EXPECT_NE(validate_message(m).find("only 2 regions"), std::string::npos);
+}
+
+TEST(FoamMesh, CompactionKeepsAttributesAndAdjacency) {
+  FoamMesh m = make_double_bubble(2, 1.0).mesh;
+  auto& t = m.vertex_attribute("thickness");
+  for (VertexId v : m.vertices()) t[v.idx] = v.idx * 0.5;
+  const Vec3 p5 = m.position(VertexId(5));
+  // Tombstone an unrelated vertex appended at the end and one at the front.
+  const VertexId extra = m.add_vertex(Vec3(9, 9, 9));
+  m.remove_vertex(extra);
+  EXPECT_TRUE(m.has_tombstones());
+  const auto map = m.compact();
+  EXPECT_FALSE(m.has_tombstones());
+  EXPECT_EQ(map.vertex[extra.idx], kInvalidIndex);
+  EXPECT_EQ(m.position(VertexId(map.vertex[5])), p5);
+  EXPECT_EQ(m.vertex_attribute("thickness")[map.vertex[5]], 2.5);
+  for (Label r = 1; r <= 2; ++r) m.regions().set_closed(r, 1.0);
+  EXPECT_EQ(validate_message(m, {.check_intersections = true}), "");
+}
+
+TEST(FoamMesh, DataRoundTrip) {
+  FoamMesh m = make_catenoid(16).mesh;
+  const MeshData d = m.to_data();
+  FoamMesh back = FoamMesh::from_data(d);
+  ASSERT_EQ(back.num_vertices(), m.num_vertices());
+  ASSERT_EQ(back.num_faces(), m.num_faces());
+  for (VertexId v : m.vertices()) {
+    EXPECT_EQ(back.position(v), m.position(v));
+    EXPECT_EQ(back.constrained(v), m.constrained(v));
+  }
+  for (FaceId f : m.faces()) {
+    EXPECT_EQ(back.tri(f), m.tri(f));
+    EXPECT_EQ(back.labels(f), m.labels(f));
+  }
+}
+
+TEST(FoamMesh, GeneratedScenesAreValid) {
+  for (auto s : {make_cube_bubble(3), make_double_bubble(3), make_catenoid(12), make_cube_frame(3)}) {
+    for (Label r : s.open_regions) s.mesh.regions().set_open(r);
+    const auto v = region_volumes(s.mesh);
+    for (Label r : s.mesh.regions().closed()) s.mesh.regions()[r].target_volume = v[r];
+    EXPECT_EQ(validate_message(s.mesh, {.check_intersections = true}), "");
+  }
+}

@@ -1,0 +1,203 @@
+#include <gtest/gtest.h>
+
+#include <numbers>
+
+#include "fixtures.hpp"
+#include "plateau/generators.hpp"
+#include "plateau/geometry.hpp"
+#include "plateau/mesh.hpp"
+#include "plateau/tracker.hpp"
+#include "tracker/face_grid.hpp"
+#include "tracker/remesh_ops.hpp"
+
+using namespace plateau;
+
+namespace {
+
+FoamMesh prepared(GeneratedScene s) {
+  for (Label r : s.open_regions) s.mesh.regions().set_open(r);
+  const auto v = region_volumes(s.mesh);
+  for (Label r : s.mesh.regions().closed()) s.mesh.regions()[r].target_volume = v[r];
+  return std::move(s.mesh);
+}
+
+const ValidateOptions kFull{.check_intersections = true};
+
+}  // namespace
+
+TEST(Split, EdgesOfValenceTwoThreeFourKeepAreaAndVolume) {
+  // Valence 2 and 3 edges of a double bubble, valence 4 at the centre of a 2x2 cell complex.
+  FoamMesh db = prepared(make_double_bubble(2, 1.0));
+  std::vector<Label> cells{1, 2, 3, 4};
+  GeneratedScene four;
+  four.mesh = make_cell_complex(2, 2, 1, cells, 1.0, 2);
+  four.open_regions = {0};
+  FoamMesh q = prepared(std::move(four));
+  for (FoamMesh* m : {&db, &q}) {
+    const EdgeList edges = build_edges(*m);
+    for (Index valence : {2, 3, 4}) {
+      for (Index e = 0; e < edges.size(); ++e) {
+        if (edges.valence(e) != valence) continue;
+        FoamMesh c = *m;
+        const auto [a, b] = edges.ends[e];
+        c.velocity(VertexId(a)) = Vec3(1, 0, 0);
+        c.velocity(VertexId(b)) = Vec3(0, 1, 0);
+        const double area = total_area(c);
+        const auto vol = region_volumes(c);
+        const RewriteRules rules;
+        FaceGrid grid(c, 1.0);
+        ASSERT_EQ(split_edge(c, a, b, rules, &grid), "") << valence;
+        EXPECT_EQ(c.num_faces(), m->num_faces() + valence);
+        EXPECT_NEAR(total_area(c), area, 1e-12);
+        const auto vol2 = region_volumes(c);
+        for (std::size_t r = 0; r < vol.size(); ++r) EXPECT_NEAR(vol2[r], vol[r], 1e-12);
+        const VertexId mid(c.vertex_slots() - 1);
+        EXPECT_EQ(c.velocity(mid), Vec3(0.5, 0.5, 0));
+        EXPECT_NO_THROW(c.validate(kFull));
+        break;
+      }
+    }
+  }
+}
+
+TEST(Split, CurvedWireIsNotSplit) {
+  FoamMesh m = prepared(make_catenoid(12));
+  const EdgeList edges = build_edges(m);
+  for (Index e = 0; e < edges.size(); ++e) {
+    if (edges.valence(e) != 1) continue;
+    FaceGrid grid(m, 1.0);
+    EXPECT_NE(split_edge(m, edges.ends[e][0], edges.ends[e][1], RewriteRules{}, &grid).find("curved"), std::string::npos);
+    break;
+  }
+}
+
+TEST(Split, StraightWireSplitStaysOnTheWire) {
+  FoamMesh m = prepared(make_cube_frame(2));
+  const EdgeList edges = build_edges(m);
+  int done = 0;
+  for (Index e = 0; e < edges.size() && done == 0; ++e) {
+    if (edges.valence(e) != 1) continue;
+    const auto [a, b] = edges.ends[e];
+    FaceGrid grid(m, 1.0);
+    if (split_edge(m, a, b, RewriteRules{}, &grid).empty()) {
+      const VertexId mid(m.vertex_slots() - 1);
+      EXPECT_TRUE(m.constrained(mid));
+      const Vec3 p = m.position(mid);
+      // On a wire of the cube [-1,1]^3: two coordinates are ±1.
+      int on = 0;
+      for (int k = 0; k < 3; ++k) on += std::abs(std::abs(p[k]) - 1) < 1e-15;
+      EXPECT_EQ(on, 2);
+      ++done;
+    }
+  }
+  EXPECT_EQ(done, 1);
+  EXPECT_NO_THROW(m.validate(kFull));
+}
+
+TEST(Collapse, InsideASheetOnABorderAndBesideAWire) {
+  FoamMesh db = prepared(make_double_bubble(3, 1.0));
+  const EdgeList edges = build_edges(db);
+  bool manifold_done = false, border_done = false;
+  for (Index e = 0; e < edges.size(); ++e) {
+    const auto [a, b] = edges.ends[e];
+    const VertexRank ra = vertex_rank(db, a), rb = vertex_rank(db, b);
+    FoamMesh c = db;
+    FaceGrid grid(c, 1.0);
+    if (!manifold_done && ra == VertexRank::Manifold && rb == VertexRank::Manifold) {
+      const Vec3 mid = 0.5 * (c.position(VertexId(a)) + c.position(VertexId(b)));
+      if (collapse_edge(c, a, b, RewriteRules{}, &grid).empty()) {
+        EXPECT_EQ(c.position(VertexId(c.vertex_slots() - 1)), mid);
+        EXPECT_NO_THROW(c.validate(kFull));
+        manifold_done = true;
+      }
+    } else if (!border_done && edges.valence(e) == 2 && ra == VertexRank::Triple && rb == VertexRank::Manifold) {
+      const Vec3 keep = c.position(VertexId(a));
+      if (collapse_edge(c, a, b, RewriteRules{}, &grid).empty()) {
+        EXPECT_EQ(c.position(VertexId(c.vertex_slots() - 1)), keep);  // the junction vertex stays
+        EXPECT_NO_THROW(c.validate(kFull));
+        border_done = true;
+      }
+    }
+  }
+  EXPECT_TRUE(manifold_done);
+  EXPECT_TRUE(border_done);
+}
+
+TEST(Collapse, Refusals) {
+  FoamMesh frame = prepared(make_cube_frame(2));
+  const EdgeList edges = build_edges(frame);
+  int both_constrained = 0, junction_merge = 0;
+  for (Index e = 0; e < edges.size(); ++e) {
+    const auto [a, b] = edges.ends[e];
+    FoamMesh c = frame;
+    FaceGrid grid(c, 1.0);
+    const VertexRank ra = vertex_rank(c, a), rb = vertex_rank(c, b);
+    const std::string why = collapse_edge(c, a, b, RewriteRules{}, &grid);
+    if (ra == VertexRank::Constrained && rb == VertexRank::Constrained) {
+      EXPECT_EQ(why, "both ends are constrained");
+      ++both_constrained;
+    } else if (ra >= VertexRank::Triple && rb >= VertexRank::Triple && edges.valence(e) == 2) {
+      EXPECT_FALSE(why.empty());
+      ++junction_merge;
+    }
+    if (why.empty()) {
+      // Beside a constrained vertex, the constrained one stays put.
+      if (ra == VertexRank::Constrained || rb == VertexRank::Constrained) {
+        const Vec3 keep = c.position(VertexId(c.vertex_slots() - 1));
+        EXPECT_EQ(keep, frame.position(VertexId(ra == VertexRank::Constrained ? a : b)));
+      }
+      EXPECT_NO_THROW(c.validate(kFull));
+    }
+  }
+  EXPECT_GT(both_constrained, 0);
+  (void)junction_merge;
+}
+
+TEST(Flip, MakesANonDelaunayPairDelaunay) {
+  FoamMesh m;
+  // A flat bubble-free sheet: a kite whose long diagonal is the edge (0,1), plus a ring of
+  // constrained vertices so each endpoint has enough faces.
+  m.add_vertex(Vec3(-1, 0, 0), Vec3::Zero(), true);
+  m.add_vertex(Vec3(1, 0, 0), Vec3::Zero(), true);
+  m.add_vertex(Vec3(0, 0.3, 0), Vec3::Zero(), true);
+  m.add_vertex(Vec3(0, -0.3, 0), Vec3::Zero(), true);
+  m.add_vertex(Vec3(-1.5, 1, 0), Vec3::Zero(), true);
+  m.add_vertex(Vec3(-1.5, -1, 0), Vec3::Zero(), true);
+  m.add_vertex(Vec3(1.5, 1, 0), Vec3::Zero(), true);
+  m.add_vertex(Vec3(1.5, -1, 0), Vec3::Zero(), true);
+  const FaceLabels l{1, 0};
+  m.add_face({0, 1, 2}, l);
+  m.add_face({1, 0, 3}, l);
+  m.add_face({0, 2, 4}, l);
+  m.add_face({0, 5, 3}, l);
+  m.add_face({1, 6, 2}, l);
+  m.add_face({1, 3, 7}, l);
+  m.add_face({0, 4, 5}, l);
+  m.add_face({1, 7, 6}, l);
+  m.regions().set_open(1);
+  ASSERT_NO_THROW(m.validate(kFull));
+  FaceGrid grid(m, 1.0);
+  EXPECT_EQ(flip_edge(m, 0, 1, RewriteRules{}, &grid), "");
+  EXPECT_FALSE(m.edge_faces(VertexId(2), VertexId(3)).empty());
+  EXPECT_TRUE(m.edge_faces(VertexId(0), VertexId(1)).empty());
+  EXPECT_NO_THROW(m.validate(kFull));
+  EXPECT_EQ(flip_edge(m, 2, 3, RewriteRules{}, &grid), "already Delaunay");
+}
+
+TEST(Track, CubeBubbleStaysValidAndKeepsJunctions) {
+  for (auto gen : {make_cube_bubble(6, 1.0), make_cube_frame(4)}) {
+    FoamMesh m = prepared(std::move(gen));
+    const auto before = count_junctions(m, build_edges(m));
+    TrackerSettings ts = resolve_tracker_settings({}, m);
+    ts.edge_length *= 0.7;  // force splits
+    const TrackerReport r = track(m, ts);
+    EXPECT_GT(r.splits, 0);
+    EXPECT_NO_THROW(m.validate(kFull));
+    EXPECT_EQ(count_junctions(m, build_edges(m)).quad_vertices, before.quad_vertices);
+    ts.edge_length *= 2.5;  // force collapses
+    const TrackerReport r2 = track(m, ts);
+    EXPECT_GT(r2.collapses, 0);
+    EXPECT_NO_THROW(m.validate(kFull));
+    EXPECT_EQ(count_junctions(m, build_edges(m)).quad_vertices, before.quad_vertices);
+  }
+}
