@@ -25,7 +25,8 @@ find_package(CLI11 REQUIRED)
 find_package(CGAL REQUIRED)
 find_package(embree 3 REQUIRED)
 
-set(PLATEAU_WARNINGS -Wall -Wextra -Wpedantic -Wshadow=local -Wnon-virtual-dtor -Werror)
+# -Wno-restrict: GCC 12 reports false overlaps in std::string concatenation at -O3 (GCC bug 105329).
+set(PLATEAU_WARNINGS -Wall -Wextra -Wpedantic -Wshadow=local -Wnon-virtual-dtor -Werror -Wno-restrict)
 if(PLATEAU_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
@@ -40,6 +41,30 @@ target_link_libraries(plateau PUBLIC Eigen3::Eigen TBB::tbb nlohmann_json::nlohm
                               PRIVATE CGAL::CGAL embree)
 target_compile_definitions(plateau PUBLIC PLATEAU_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
                                    PRIVATE CGAL_DISABLE_ROUNDING_MATH_CHECK)
+
+# ---- built-in scenes (begin) -----------------------------------------------
+# Every scenes/*.json is embedded into a generated source at configure time, so built-in scene
+# names work from any directory; the JSON files stay the single source of truth.
+file(GLOB PLATEAU_SCENE_FILES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/scenes/*.json)
+list(SORT PLATEAU_SCENE_FILES)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${PLATEAU_SCENE_FILES})
+set(PLATEAU_SCENE_DATA "")
+set(PLATEAU_SCENE_ENTRIES "")
+set(PLATEAU_SCENE_COUNT 0)
+foreach(scene_file IN LISTS PLATEAU_SCENE_FILES)
+  get_filename_component(scene_name ${scene_file} NAME_WE)
+  file(READ ${scene_file} scene_hex HEX)
+  string(REGEX REPLACE "([0-9a-f][0-9a-f])" "'\\\\x\\1'," scene_bytes "${scene_hex}")
+  string(APPEND PLATEAU_SCENE_DATA
+         "constexpr char kScene${PLATEAU_SCENE_COUNT}[] = {${scene_bytes}'\\0'};\n")
+  string(APPEND PLATEAU_SCENE_ENTRIES
+         "    {\"${scene_name}\", {kScene${PLATEAU_SCENE_COUNT}, sizeof(kScene${PLATEAU_SCENE_COUNT}) - 1}},\n")
+  math(EXPR PLATEAU_SCENE_COUNT "${PLATEAU_SCENE_COUNT} + 1")
+endforeach()
+configure_file(${PROJECT_SOURCE_DIR}/src/scene/builtin_scenes.cpp.in
+               ${PROJECT_BINARY_DIR}/generated/builtin_scenes.cpp @ONLY)
+target_sources(plateau PRIVATE ${PROJECT_BINARY_DIR}/generated/builtin_scenes.cpp)
+# ---- built-in scenes (end) -------------------------------------------------
 
 # ---- command line ----------------------------------------------------------
 file(GLOB PLATEAU_CLI_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/apps/plateau/*.cpp)

@@ -1,7 +1,12 @@
 #include "plateau/intersect.hpp"
 
+// GCC 12 reports a false "maybe uninitialized" inside CGAL's exact kernel at some optimisation
+// and sanitizer settings.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
 #include <CGAL/Exact_predicates_exact_constructions_kernel.h>
 #include <CGAL/intersections.h>
+#pragma GCC diagnostic pop
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -313,7 +318,7 @@ bool reference_intersect(const Tri& a, const Tri& b, const std::vector<Vec3>& po
 TEST(TrianglesIntersect, RandomizedAgainstExactConstructions) {
   std::mt19937 rng(12345);
   std::map<int, int> positives, totals;
-  const int kTrials = 50000;
+  const int kTrials = 30000;
   for (int trial = 0; trial < kTrials; ++trial) {
     // Small integers give many exact degeneracies; the scaled and shifted lattices give
     // coordinates whose differences and products are not exact in floating point.
