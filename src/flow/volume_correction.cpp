@@ -12,8 +12,6 @@
 #include <algorithm>
 #include <cmath>
 #include <map>
-#include <cstdio>
-#include <cstdlib>
 
 #include "plateau/error.hpp"
 #include "plateau/flow.hpp"
@@ -299,11 +297,6 @@ double correct_volumes(FoamMesh& mesh, const FlowSettings& settings, double dt) 
     }
     vols = region_volumes(mesh);
     err = relative_error(mesh, vols);
-    if (std::getenv("VCDEBUG")) {
-      double mx = 0;
-      for (const Vec3& x : disp) mx = std::max(mx, x.norm());
-      std::fprintf(stderr, "pass %d err %.3e maxdisp %.3e\n", pass, err, mx);
-    }
   }
   return err;
 }
