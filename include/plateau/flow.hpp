@@ -37,6 +37,7 @@ struct FlowSettings {
   double volume_tolerance = 1e-12;///< relative volume error at which the passes stop
   JunctionRule junction_rule = JunctionRule::ConstraintGradient;
   double cfl_safety = 0.9;        ///< fraction of the stability bound a sub-step may use
+  double max_travel = 0.3;        ///< largest move per sub-step, as a fraction of the shortest incident edge
   bool adaptive_substeps = true;  ///< sub-step when dt exceeds the bound (logged); else error
 };
 

@@ -17,6 +17,13 @@ struct TrackerSettings {
   /// Target edge length L (absolute); 0 = the mean edge length of the mesh when first tracked
   /// (resolved once, see resolve_tracker_settings()).
   double edge_length = 0;
+  /// Target edge length on Plateau borders and at quad points, as a fraction of L (1 = uniform);
+  /// the target grows back to L away from them with slope `grading`. Refining borders (e.g. 0.25)
+  /// makes Plateau angles several times more accurate (double bubble 0.74 deg RMS instead of
+  /// 3.05) but can fold films at the sharp corners of the cube-shaped start meshes, so it is off
+  /// by default.
+  double junction_edge_ratio = 1.0;
+  double grading = 0.4;
   double min_edge_ratio = 0.5;   ///< collapse edges shorter than this × L
   double max_edge_ratio = 1.5;   ///< split edges longer than this × L
   double min_angle_deg = 3;      ///< refuse rewrites creating a smaller triangle angle

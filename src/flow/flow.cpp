@@ -7,6 +7,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <sstream>
 
 #include "plateau/error.hpp"
@@ -21,6 +22,8 @@ using Clock = std::chrono::steady_clock;
 double ms_since(Clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
 }
+
+double beta_of(const FlowSettings& s) { return 2.0 * s.surface_tension; }
 
 }  // namespace
 
@@ -76,10 +79,39 @@ StepReport flow_step(FoamMesh& mesh, const FlowSettings& s, const std::function<
       throw SimulationError(os.str());
     }
   }
+  // Advective bound: no vertex may travel more than a fraction of its shortest edge in one
+  // sub-step (the acoustic bound above does not prevent small triangles from inverting during a
+  // violent transient).
+  {
+    const auto grad = area_gradient(mesh);
+    const auto mass = lumped_masses(mesh);
+    const Index nv = mesh.vertex_slots();
+    std::vector<double> shortest(nv, std::numeric_limits<double>::infinity());
+    for (FaceId f : mesh.faces()) {
+      const Tri& t = mesh.tri(f);
+      for (int k = 0; k < 3; ++k) {
+        const double len = (mesh.position(VertexId(t[k])) - mesh.position(VertexId(t[(k + 1) % 3]))).norm();
+        shortest[t[k]] = std::min(shortest[t[k]], len);
+        shortest[t[(k + 1) % 3]] = std::min(shortest[t[(k + 1) % 3]], len);
+      }
+    }
+    double worst = 0;  // largest (travel in dt) / (allowed travel)
+    for (Index v = 0; v < nv; ++v) {
+      if (!mesh.alive(VertexId(v)) || mesh.constrained(VertexId(v)) || !(mass[v] > 0)) continue;
+      const Vec3 u = mesh.velocity(VertexId(v)) + s.dt * (-beta_of(s) * grad[v] / mass[v] + s.gravity);
+      worst = std::max(worst, u.norm() * s.dt / (s.max_travel * shortest[v]));
+    }
+    const int na = static_cast<int>(std::ceil(worst));
+    if (na > n) {
+      if (na > 10000) throw SimulationError("vertices would move more than 10000 times their edge length in one step: the flow has become unstable");
+      n = na;
+    }
+  }
   rep.substeps = n;
   if (n > 1 && log) {
     std::ostringstream os;
-    os << "dt " << s.dt << " exceeds the stability bound " << bound << "; taking " << n << " sub-steps";
+    os << "dt " << s.dt << " exceeds the stability bound " << bound << " (or would move vertices more than "
+       << s.max_travel << " of their shortest edge); taking " << n << " sub-steps";
     log(os.str());
   }
   const double h = s.dt / n;

@@ -19,7 +19,7 @@ static_assert(std::endian::native == std::endian::little,
               "checkpoints assume a little-endian host");
 
 constexpr char kMagic[8] = {'P', 'L', 'A', 'T', 'C', 'K', 'P', 'T'};
-constexpr std::uint32_t kVersion = 2;
+constexpr std::uint32_t kVersion = 3;
 
 std::uint64_t fnv1a(std::string_view bytes) {
   std::uint64_t h = 1469598103934665603ull;
@@ -111,6 +111,8 @@ void put_tracker_settings(Writer& w, const TrackerSettings& s) {
   w.put<std::uint8_t>(s.smoothing);
   w.put(s.smoothing_weight);
   w.put(s.smoothing_angle_deg);
+  w.put(s.junction_edge_ratio);
+  w.put(s.grading);
   w.put<std::uint8_t>(s.check_clearance);
   w.put<std::uint8_t>(s.topology_changes);
   w.put<std::uint8_t>(s.t1);
@@ -131,6 +133,8 @@ TrackerSettings get_tracker_settings(Reader& r) {
   s.smoothing = r.get<std::uint8_t>() != 0;
   s.smoothing_weight = r.get<double>();
   s.smoothing_angle_deg = r.get<double>();
+  s.junction_edge_ratio = r.get<double>();
+  s.grading = r.get<double>();
   s.check_clearance = r.get<std::uint8_t>() != 0;
   s.topology_changes = r.get<std::uint8_t>() != 0;
   s.t1 = r.get<std::uint8_t>() != 0;

@@ -48,6 +48,8 @@ const std::vector<std::string> kTrackerKeys = {"enabled",
                                                "smoothing",
                                                "smoothing_weight",
                                                "smoothing_angle_deg",
+                                               "junction_edge_ratio",
+                                               "grading",
                                                "check_clearance",
                                                "topology_changes",
                                                "t1",
@@ -320,6 +322,10 @@ void parse_tracker(const Parser& p, const json& t, TrackerSettings& s) {
     s.min_area_ratio = p.in_range(t["min_area_ratio"], "tracker.min_area_ratio", 0, 1, false);
   if (t.contains("smoothing_weight"))
     s.smoothing_weight = p.in_range(t["smoothing_weight"], "tracker.smoothing_weight", 0, 1, false);
+  if (t.contains("junction_edge_ratio"))
+    s.junction_edge_ratio =
+        p.in_range(t["junction_edge_ratio"], "tracker.junction_edge_ratio", 0.05, 1, false);
+  if (t.contains("grading")) s.grading = p.in_range(t["grading"], "tracker.grading", 0.01, 10, false);
   if (t.contains("smoothing_angle_deg"))
     s.smoothing_angle_deg =
         p.in_range(t["smoothing_angle_deg"], "tracker.smoothing_angle_deg", 0, 60, false);
@@ -706,6 +712,8 @@ json scene_to_json(const Scene& s) {
                   {"smoothing", tr.smoothing},
                   {"smoothing_weight", tr.smoothing_weight},
                   {"smoothing_angle_deg", tr.smoothing_angle_deg},
+                  {"junction_edge_ratio", tr.junction_edge_ratio},
+                  {"grading", tr.grading},
                   {"check_clearance", tr.check_clearance},
                   {"topology_changes", tr.topology_changes},
                   {"t1", tr.t1},

@@ -134,6 +134,70 @@ std::string check_rewrite(const FoamMesh& mesh, const Rewrite& r, const RewriteR
   std::sort(keys.begin(), keys.end());
   if (std::adjacent_find(keys.begin(), keys.end()) != keys.end()) return "adds the same face twice";
 
+  // Around every edge of a changed face, the films must keep a consistent angular order: a face
+  // swung past another film at a shared edge crosses it there (which a triangle-pair test, seeing
+  // only the shared edge, cannot tell).
+  {
+    std::vector<std::pair<Index, Index>> edges;
+    for (const Checked& c : changed) {
+      for (int k = 0; k < 3; ++k) {
+        Index a = c.v[k], b = c.v[(k + 1) % 3];
+        if (a > b) std::swap(a, b);
+        edges.emplace_back(a, b);
+      }
+    }
+    std::sort(edges.begin(), edges.end());
+    edges.erase(std::unique(edges.begin(), edges.end()), edges.end());
+    struct Around {
+      std::array<Index, 3> v;
+      FaceLabels labels;
+      double angle;
+    };
+    std::vector<Around> around;
+    for (const auto& [a, b] : edges) {
+      around.clear();
+      auto consider = [&](const std::array<Index, 3>& v, FaceLabels l) {
+        const bool has_a = v[0] == a || v[1] == a || v[2] == a;
+        const bool has_b = v[0] == b || v[1] == b || v[2] == b;
+        if (has_a && has_b) around.push_back({v, l, 0.0});
+      };
+      for (const auto& nf : r.add_faces) consider(nf.v, nf.labels);
+      if (a >= 0) {
+        for (Index f : mesh.vertex_faces(VertexId(a))) {
+          if (!removed.count(f)) consider(mesh.tri(FaceId(f)), mesh.labels(FaceId(f)));
+        }
+      }
+      if (around.size() < 3) continue;  // two faces cannot be out of order
+      const Vec3 pa = pv.position(a);
+      const Vec3 axis = (pv.position(b) - pa).normalized();
+      auto conormal = [&](const std::array<Index, 3>& v) {
+        Index o = v[0];
+        for (Index x : v) {
+          if (x != a && x != b) o = x;
+        }
+        const Vec3 w = pv.position(o) - pa;
+        return Vec3((w - w.dot(axis) * axis).normalized());
+      };
+      const Vec3 ref = conormal(around[0].v);
+      const Vec3 up = axis.cross(ref);
+      for (Around& x : around) {
+        const Vec3 c = conormal(x.v);
+        x.angle = std::atan2(c.dot(up), c.dot(ref));
+        if (x.angle < 0) x.angle += 2 * std::numbers::pi;
+      }
+      around[0].angle = 0;
+      std::sort(around.begin(), around.end(), [](const Around& x, const Around& y) { return x.angle < y.angle; });
+      auto ahead = [&](const Around& x) {
+        const Vec3 n = triangle_area_normal(pv.position(x.v[0]), pv.position(x.v[1]), pv.position(x.v[2]));
+        return n.dot(axis.cross(conormal(x.v))) > 0 ? x.labels.front : x.labels.back;
+      };
+      for (std::size_t k = 0; k < around.size(); ++k) {
+        const Around& f0 = around[k];
+        const Around& f1 = around[(k + 1) % around.size()];
+        if (ahead(f0) != f1.labels.other(ahead(f1))) return "would fold a film through another at a shared edge";
+      }
+    }
+  }
   if (rules.check_clearance && grid != nullptr) {
     // Exact test of every changed face against every face that stays, in a local scratch
     // position array (existing vertices keep their ids; new ones are appended).

@@ -1,10 +1,13 @@
 #include <algorithm>
 #include <chrono>
+#include <limits>
+#include <queue>
 #include <cmath>
 #include <numbers>
 #include <string_view>
 
 #include "plateau/edges.hpp"
+#include "plateau/geometry.hpp"
 #include "plateau/mesh.hpp"
 #include "plateau/tracker.hpp"
 #include "tracker/face_grid.hpp"
@@ -83,6 +86,42 @@ double min_fan_angle(const FoamMesh& mesh, Index v) {
   return worst;
 }
 
+/// Target edge length at every vertex: L far from junctions, refined to `junction_ratio` × L on
+/// Plateau borders and quad points and graded back to L with slope `grading` (a multi-source
+/// Dijkstra over edge lengths from the junction vertices). Triangles next to a border are then
+/// small across it, which is what the accuracy of the Plateau angles depends on.
+std::vector<double> sizing_field(const FoamMesh& mesh, const TrackerSettings& s) {
+  const double L = s.edge_length;
+  const Index nv = mesh.vertex_slots();
+  std::vector<double> size(nv, L);
+  if (!(s.junction_edge_ratio < 1.0) || !(s.grading > 0)) return size;
+  const double reach = L * (1.0 - s.junction_edge_ratio) / s.grading;
+  std::vector<double> dist(nv, std::numeric_limits<double>::infinity());
+  using Item = std::pair<double, Index>;
+  std::priority_queue<Item, std::vector<Item>, std::greater<>> queue;
+  for (Index v = 0; v < nv; ++v) {
+    if (!mesh.alive(VertexId(v))) continue;
+    if (vertex_regions(mesh, VertexId(v)).size() >= 3) {
+      dist[v] = 0;
+      queue.push({0.0, v});
+    }
+  }
+  while (!queue.empty()) {
+    const auto [d, v] = queue.top();
+    queue.pop();
+    if (d > dist[v] || d > reach) continue;
+    for (VertexId w : mesh.vertex_neighbors(VertexId(v))) {
+      const double nd = d + edge_len(mesh, v, w.idx);
+      if (nd < dist[w.idx]) {
+        dist[w.idx] = nd;
+        queue.push({nd, w.idx});
+      }
+    }
+  }
+  for (Index v = 0; v < nv; ++v) size[v] = std::min(L, L * s.junction_edge_ratio + s.grading * dist[v]);
+  return size;
+}
+
 void count(std::string_view why, std::int64_t& done, std::int64_t& refused) {
   if (why.empty()) ++done;
   else ++refused;
@@ -99,15 +138,17 @@ TrackerReport track(FoamMesh& mesh, const TrackerSettings& s) {
   FaceGrid grid(mesh, 2.0 * L);
   const double split_angle = s.split_angle_deg * std::numbers::pi / 180.0;
 
-  // Splits: longest first.
+  // Splits: longest first (relative to the local target length).
   {
+    const std::vector<double> size = sizing_field(mesh, s);
     const EdgeList edges = build_edges(mesh);
     std::vector<Candidate> cand;
     for (Index e = 0; e < edges.size(); ++e) {
       const auto [a, b] = edges.ends[e];
       const double len = edge_len(mesh, a, b);
-      if (len > s.max_edge_ratio * L || max_opposite_angle(mesh, a, b, edges.faces_of(e)) > split_angle) {
-        cand.push_back({-len, a, b});
+      const double target = std::min(size[a], size[b]);
+      if (len > s.max_edge_ratio * target || max_opposite_angle(mesh, a, b, edges.faces_of(e)) > split_angle) {
+        cand.push_back({-len / target, a, b});
       }
     }
     std::sort(cand.begin(), cand.end());
@@ -116,19 +157,22 @@ TrackerReport track(FoamMesh& mesh, const TrackerSettings& s) {
       count(split_edge(mesh, c.a, c.b, rules, &grid), rep.splits, rep.refused);
     }
   }
-  // Collapses: shortest first.
+  // Collapses: shortest first (relative to the local target length).
   {
+    const std::vector<double> size = sizing_field(mesh, s);
     const EdgeList edges = build_edges(mesh);
     std::vector<Candidate> cand;
     for (Index e = 0; e < edges.size(); ++e) {
       const auto [a, b] = edges.ends[e];
       const double len = edge_len(mesh, a, b);
-      if (len < s.min_edge_ratio * L) cand.push_back({len, a, b});
+      if (len < s.min_edge_ratio * std::min(size[a], size[b])) cand.push_back({len / std::min(size[a], size[b]), a, b});
     }
     std::sort(cand.begin(), cand.end());
     for (const Candidate& c : cand) {
       if (!mesh.alive(VertexId(c.a)) || !mesh.alive(VertexId(c.b))) continue;
-      if (edge_len(mesh, c.a, c.b) >= s.min_edge_ratio * L) continue;
+      const double target = std::min(c.a < static_cast<Index>(size.size()) ? size[c.a] : L,
+                                     c.b < static_cast<Index>(size.size()) ? size[c.b] : L);
+      if (edge_len(mesh, c.a, c.b) >= s.min_edge_ratio * target) continue;
       count(collapse_edge(mesh, c.a, c.b, rules, &grid), rep.collapses, rep.refused);
     }
   }

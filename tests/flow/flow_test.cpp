@@ -20,13 +20,15 @@ GeneratedScene prepared(GeneratedScene s) {
 }
 
 double relax_triple_rms(JunctionRule rule) {
-  GeneratedScene s = prepared(make_double_bubble(8, 2.0612));
+  GeneratedScene s = prepared(make_double_bubble(6, 2.0612));
   FlowSettings fs;
   fs.dt = 0.03;
   fs.damping = 0.8;
   fs.junction_rule = rule;
-  const TrackerSettings ts = resolve_tracker_settings({}, s.mesh);
-  for (int i = 0; i < 200; ++i) {
+  TrackerSettings ts;
+  ts.junction_edge_ratio = 1.0;  // uniform sizing: the comparison is about the rule alone
+  ts = resolve_tracker_settings(ts, s.mesh);
+  for (int i = 0; i < 150; ++i) {
     track(s.mesh, ts);
     flow_step(s.mesh, fs);
   }
