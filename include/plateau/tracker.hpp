@@ -24,6 +24,9 @@ struct TrackerSettings {
   /// by default.
   double junction_edge_ratio = 1.0;
   double grading = 0.4;
+  /// Border refinement starts at this step (runs from sharp, cube-shaped start meshes refine only
+  /// after their first violent transient, which would otherwise fold the small border triangles).
+  std::int64_t junction_refine_from_step = 0;
   double min_edge_ratio = 0.5;   ///< collapse edges shorter than this × L
   double max_edge_ratio = 1.5;   ///< split edges longer than this × L
   double min_angle_deg = 3;      ///< refuse rewrites creating a smaller triangle angle

@@ -19,7 +19,7 @@ static_assert(std::endian::native == std::endian::little,
               "checkpoints assume a little-endian host");
 
 constexpr char kMagic[8] = {'P', 'L', 'A', 'T', 'C', 'K', 'P', 'T'};
-constexpr std::uint32_t kVersion = 3;
+constexpr std::uint32_t kVersion = 4;
 
 std::uint64_t fnv1a(std::string_view bytes) {
   std::uint64_t h = 1469598103934665603ull;
@@ -113,6 +113,7 @@ void put_tracker_settings(Writer& w, const TrackerSettings& s) {
   w.put(s.smoothing_angle_deg);
   w.put(s.junction_edge_ratio);
   w.put(s.grading);
+  w.put(s.junction_refine_from_step);
   w.put<std::uint8_t>(s.check_clearance);
   w.put<std::uint8_t>(s.topology_changes);
   w.put<std::uint8_t>(s.t1);
@@ -135,6 +136,7 @@ TrackerSettings get_tracker_settings(Reader& r) {
   s.smoothing_angle_deg = r.get<double>();
   s.junction_edge_ratio = r.get<double>();
   s.grading = r.get<double>();
+  s.junction_refine_from_step = r.get<std::int64_t>();
   s.check_clearance = r.get<std::uint8_t>() != 0;
   s.topology_changes = r.get<std::uint8_t>() != 0;
   s.t1 = r.get<std::uint8_t>() != 0;

@@ -289,7 +289,12 @@ RunResult Driver::go(bool fresh) {
     StepReport fr;
     try {
       fire_events();
-      if (st_.tracker.enabled) tr = track(st_.mesh, st_.tracker);
+      if (st_.tracker.enabled) {
+        TrackerSettings ts = st_.tracker;
+        // Border refinement waits until the start-up transient is over (see TrackerSettings).
+        if (st_.step < ts.junction_refine_from_step) ts.junction_edge_ratio = 1.0;
+        tr = track(st_.mesh, ts);
+      }
       fr = flow_step(st_.mesh, scene_.flow, flow_log);
       const std::string bad = non_finite(st_.mesh);
       if (!bad.empty()) throw SimulationError(bad + " after the step");

@@ -35,6 +35,7 @@ const std::vector<std::string> kFlowKeys = {"dt",
                                             "volume_tolerance",
                                             "junction_rule",
                                             "cfl_safety",
+                                            "max_travel",
                                             "adaptive_substeps"};
 const std::vector<std::string> kTrackerKeys = {"enabled",
                                                "edge_length",
@@ -50,6 +51,7 @@ const std::vector<std::string> kTrackerKeys = {"enabled",
                                                "smoothing_angle_deg",
                                                "junction_edge_ratio",
                                                "grading",
+                                               "junction_refine_from_step",
                                                "check_clearance",
                                                "topology_changes",
                                                "t1",
@@ -287,6 +289,8 @@ void parse_flow(const Parser& p, const json& f, FlowSettings& s) {
   }
   if (f.contains("cfl_safety"))
     s.cfl_safety = p.in_range(f["cfl_safety"], "flow.cfl_safety", 0, 1, true);
+  if (f.contains("max_travel"))
+    s.max_travel = p.in_range(f["max_travel"], "flow.max_travel", 0, 10, true);
   if (f.contains("adaptive_substeps"))
     s.adaptive_substeps = p.boolean(f["adaptive_substeps"], "flow.adaptive_substeps");
 }
@@ -326,6 +330,9 @@ void parse_tracker(const Parser& p, const json& t, TrackerSettings& s) {
     s.junction_edge_ratio =
         p.in_range(t["junction_edge_ratio"], "tracker.junction_edge_ratio", 0.05, 1, false);
   if (t.contains("grading")) s.grading = p.in_range(t["grading"], "tracker.grading", 0.01, 10, false);
+  if (t.contains("junction_refine_from_step"))
+    s.junction_refine_from_step = static_cast<std::int64_t>(
+        p.in_range(t["junction_refine_from_step"], "tracker.junction_refine_from_step", 0, 1e12, false));
   if (t.contains("smoothing_angle_deg"))
     s.smoothing_angle_deg =
         p.in_range(t["smoothing_angle_deg"], "tracker.smoothing_angle_deg", 0, 60, false);
@@ -698,6 +705,7 @@ json scene_to_json(const Scene& s) {
                {"volume_tolerance", f.volume_tolerance},
                {"junction_rule", junction_rule_name(f.junction_rule)},
                {"cfl_safety", f.cfl_safety},
+               {"max_travel", f.max_travel},
                {"adaptive_substeps", f.adaptive_substeps}};
   const TrackerSettings& tr = s.tracker;
   j["tracker"] = {{"enabled", tr.enabled},
@@ -714,6 +722,7 @@ json scene_to_json(const Scene& s) {
                   {"smoothing_angle_deg", tr.smoothing_angle_deg},
                   {"junction_edge_ratio", tr.junction_edge_ratio},
                   {"grading", tr.grading},
+                  {"junction_refine_from_step", tr.junction_refine_from_step},
                   {"check_clearance", tr.check_clearance},
                   {"topology_changes", tr.topology_changes},
                   {"t1", tr.t1},
@@ -798,7 +807,11 @@ BuiltScene build_scene(const Scene& s) {
     }
     mesh = std::move(g.mesh);
     open = g.open_regions;
-    out.analytic_area = g.analytic_area;
+    // The generator's steady state assumes its own volumes: scripted volume changes void it.
+    const bool volumes_change = std::any_of(s.events.begin(), s.events.end(), [](const EventSpec& e) {
+      return e.kind == EventSpec::Kind::SetVolume;
+    });
+    if (!volumes_change) out.analytic_area = g.analytic_area;
     data.source = "generator '" + gen + "'";
   } else {
     data = read_mesh(s.mesh.file, s.mesh.labels);

@@ -57,6 +57,7 @@ TEST(Acceptance, DoubleBubbleReachesTheStandardArea) {
   EXPECT_NEAR(s["total_area"].get<double>(), 14.8024, 1e-3 * 14.8024);
   EXPECT_LE(s["max_volume_drift"].get<double>(), 1e-4);
   EXPECT_EQ(s["max_faces_per_edge"].get<int>(), 3);
+  EXPECT_LE(s["triple_angle_rms_deg"].get<double>(), 1.0);
 }
 
 TEST(Acceptance, CatenoidArea) {
@@ -79,6 +80,8 @@ TEST(Acceptance, VolumeControlMeetsTheNewTargets) {
   const double v2 = s["region_volumes"]["2"].get<double>();
   EXPECT_NEAR(v1, 1.3 * 2.0612, 1e-4 * 1.3 * 2.0612);
   EXPECT_NEAR(v2, 0.7 * 2.0612, 1e-4 * 0.7 * 2.0612);
+  EXPECT_LE(s["triple_angle_rms_deg"].get<double>(), 1.5);
+  EXPECT_FALSE(s.contains("analytic"));  // the equal-volume steady state no longer applies
 }
 
 TEST(Acceptance, ConvergedDoubleBubbleFromAFileStaysOne) {

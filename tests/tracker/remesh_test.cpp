@@ -201,3 +201,53 @@ TEST(Track, CubeBubbleStaysValidAndKeepsJunctions) {
     EXPECT_EQ(count_junctions(m, build_edges(m)).quad_vertices, before.quad_vertices);
   }
 }
+
+TEST(Track, JunctionRefinementMakesBorderEdgesShorter) {
+  // From a relaxed-looking (rounded) double bubble: refine borders to a quarter of L.
+  FoamMesh m = prepared(make_double_bubble(6, 1.0));
+  TrackerSettings ts = resolve_tracker_settings({}, m);
+  ts.junction_edge_ratio = 0.25;
+  auto mean_border_edge = [](const FoamMesh& mesh) {
+    const EdgeList e = build_edges(mesh);
+    double sum = 0;
+    int n = 0;
+    for (Index k = 0; k < e.size(); ++k) {
+      if (e.valence(k) < 3) continue;
+      sum += (mesh.position(VertexId(e.ends[k][0])) - mesh.position(VertexId(e.ends[k][1]))).norm();
+      ++n;
+    }
+    return sum / n;
+  };
+  const double before = mean_border_edge(m);
+  const auto vol = region_volumes(m);
+  for (int pass = 0; pass < 4; ++pass) {
+    track(m, ts);
+    ASSERT_NO_THROW(m.validate(kFull));
+  }
+  const double after = mean_border_edge(m);
+  // Splits halve edges: after a few passes the border edges are at most 1.5 × L/4.
+  EXPECT_LT(after, 0.4 * before);
+  EXPECT_LE(after, 1.5 * 0.25 * ts.edge_length);
+  // Splits keep volumes exactly; collapses and smoothing only slightly.
+  const auto vol2 = region_volumes(m);
+  EXPECT_NEAR(vol2[1], vol[1], 2e-3 * vol[1]);
+  EXPECT_NEAR(vol2[2], vol[2], 2e-3 * vol[2]);
+}
+
+TEST(Rewrite, RefusesFoldingAFilmThroughAnotherAtASharedEdge) {
+  // Three films on one edge at 0°, 120°, 240°: moving the apex of film 0 to 180° swings it past
+  // film 1 around the shared edge. No triangle pair intersects except along that edge, so only
+  // the wedge-order check can see the crossing.
+  const double third = 2 * std::numbers::pi / 3;
+  FoamMesh m = fixtures::three_face_fan({0, third, 2 * third});
+  for (VertexId v : m.vertices()) m.set_constrained(v, false);
+  Rewrite r;
+  r.moves.push_back({2, Vec3(std::cos(2.9), std::sin(2.9), 0.5)});
+  RewriteRules rules;
+  rules.max_normal_turn_rad = 3.2;  // let the normal turn: the wedge check alone must refuse
+  FaceGrid grid(m, 1.0);
+  EXPECT_EQ(check_rewrite(m, r, rules, &grid), "would fold a film through another at a shared edge");
+  Rewrite ok;
+  ok.moves.push_back({2, Vec3(std::cos(0.3), std::sin(0.3), 0.5)});
+  EXPECT_EQ(check_rewrite(m, ok, rules, &grid), "");
+}
