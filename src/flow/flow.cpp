@@ -27,7 +27,9 @@ double beta_of(const FlowSettings& s) { return 2.0 * s.surface_tension; }
 
 }  // namespace
 
-double stable_time_step(const FoamMesh& mesh, double surface_tension) {
+namespace {
+
+double stable_time_step_with(const FoamMesh& mesh, double surface_tension, const std::vector<double>& mass) {
   // Row sums of |w_ij| with w_ij = ½ Σ cot(opposite angles) over every face of edge ij.
   const Index nv = mesh.vertex_slots();
   std::vector<double> rowsum(nv, 0.0);
@@ -47,7 +49,6 @@ double stable_time_step(const FoamMesh& mesh, double surface_tension) {
       rowsum[j] += wij;
     }
   }
-  const auto mass = lumped_masses(mesh);
   double lambda = 0;
   for (Index v = 0; v < nv; ++v) {
     if (!mesh.alive(VertexId(v)) || mesh.constrained(VertexId(v)) || !(mass[v] > 0)) continue;
@@ -58,10 +59,21 @@ double stable_time_step(const FoamMesh& mesh, double surface_tension) {
   return 2.0 / std::sqrt(beta * lambda);
 }
 
+}  // namespace
+
+double stable_time_step(const FoamMesh& mesh, double surface_tension) {
+  return stable_time_step_with(mesh, surface_tension, lumped_masses(mesh));
+}
+
 StepReport flow_step(FoamMesh& mesh, const FlowSettings& s, const std::function<void(const std::string&)>& log) {
   StepReport rep;
+  // Forces and masses of the current state serve the step bounds and the first sub-step.
+  const auto t_grad = Clock::now();
+  std::vector<Vec3> grad = area_gradient(mesh);
+  std::vector<double> mass = lumped_masses(mesh);
+  rep.timings.area_gradient += ms_since(t_grad);
   const auto t_start = Clock::now();
-  rep.stable_dt = stable_time_step(mesh, s.surface_tension);
+  rep.stable_dt = stable_time_step_with(mesh, s.surface_tension, mass);
   const double bound = s.cfl_safety * rep.stable_dt;
   int n = 1;
   if (s.dt > bound) {
@@ -83,8 +95,6 @@ StepReport flow_step(FoamMesh& mesh, const FlowSettings& s, const std::function<
   // sub-step (the acoustic bound above does not prevent small triangles from inverting during a
   // violent transient).
   {
-    const auto grad = area_gradient(mesh);
-    const auto mass = lumped_masses(mesh);
     const Index nv = mesh.vertex_slots();
     std::vector<double> shortest(nv, std::numeric_limits<double>::infinity());
     for (FaceId f : mesh.faces()) {
@@ -120,8 +130,10 @@ StepReport flow_step(FoamMesh& mesh, const FlowSettings& s, const std::function<
   rep.timings.other += ms_since(t_start);
   for (int sub = 0; sub < n; ++sub) {
     auto t0 = Clock::now();
-    const std::vector<Vec3> grad = area_gradient(mesh);
-    const std::vector<double> mass = lumped_masses(mesh);
+    if (sub > 0) {
+      grad = area_gradient(mesh);
+      mass = lumped_masses(mesh);
+    }
     rep.timings.area_gradient += ms_since(t0);
     t0 = Clock::now();
     const Index nv = mesh.vertex_slots();
