@@ -37,6 +37,11 @@ GeneratedScene make_catenoid(int segments, double a = 0.39565, double b = 0.28);
 /// +z,-z. `resolution` = grid per bubble face side.
 GeneratedScene make_cube_frame(int resolution, double inner = 0.4);
 
+/// A film spanning a closed twisted wire (R cos t, R sin t, amplitude·sin(twist·t)), as a disc of
+/// `rings` concentric rings with about equal spacing, starting as the cone from the centre to the
+/// wire; the wire ring is constrained. Regions 0 (above) and 1 (below), both open.
+GeneratedScene make_twisted_wire(int rings, double radius = 1.0, double amplitude = 0.3, int twist = 2);
+
 /// Catenoid area π a² (sinh(2b/a) + 2b/a).
 double catenoid_area(double a, double b);
 /// The neck parameter a of the stable catenoid spanning rings of radius r at z = ±b (the larger

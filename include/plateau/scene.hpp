@@ -34,6 +34,9 @@ struct MeshSpec {
   std::optional<double> a;       ///< catenoid neck parameter (default 0.39565)
   std::optional<double> b;       ///< catenoid ring half-distance (default 0.28)
   std::optional<double> inner;   ///< cube_frame bubble half-size (default 0.4)
+  std::optional<double> radius;     ///< twisted_wire loop radius (default 1)
+  std::optional<double> amplitude;  ///< twisted_wire height of the twist (default 0.3)
+  std::optional<int> twist;         ///< twisted_wire number of up-down waves (default 2)
   std::filesystem::path file;    ///< mesh file, absolute (resolved against the scene file)
   std::filesystem::path labels;  ///< OBJ label file, absolute, or empty
 };

@@ -171,6 +171,58 @@ GeneratedScene make_catenoid(int segments, double a, double b) {
   return s;
 }
 
+GeneratedScene make_twisted_wire(int rings, double radius, double amplitude, int twist) {
+  if (rings < 2) throw InputError("twisted_wire: at least 2 rings are needed");
+  if (!(radius > 0)) throw InputError("twisted_wire: radius must be positive");
+  GeneratedScene s;
+  FoamMesh& mesh = s.mesh;
+  // Ring k (k = 0 the centre) has 6k vertices at radius k/rings: near-equilateral triangles.
+  // The film starts as a ruled cone onto the wire (height linear in r), which is not minimal.
+  auto height = [&](double r, double th) { return amplitude * (r / radius) * std::sin(twist * th); };
+  std::vector<std::vector<Index>> ring(rings + 1);
+  std::vector<std::vector<double>> angle(rings + 1);
+  ring[0].push_back(mesh.add_vertex(Vec3(0, 0, 0)).idx);
+  angle[0].push_back(0.0);
+  for (int k = 1; k <= rings; ++k) {
+    const int m = 6 * k;
+    const double r = radius * k / rings;
+    for (int j = 0; j < m; ++j) {
+      const double th = 2 * kPi * j / m;
+      ring[k].push_back(mesh.add_vertex(Vec3(r * std::cos(th), r * std::sin(th), height(r, th)), Vec3::Zero(), k == rings).idx);
+      angle[k].push_back(th);
+    }
+  }
+  // Normals point up (+z): front is region 0 above, back region 1 below.
+  const FaceLabels labels{0, 1};
+  auto add = [&](Index a, Index b, Index c) {
+    Tri t{a, b, c};
+    const Vec3 n = triangle_area_normal(mesh.position(VertexId(a)), mesh.position(VertexId(b)), mesh.position(VertexId(c)));
+    if (n.z() < 0) std::swap(t[1], t[2]);
+    mesh.add_face(t, labels);
+  };
+  for (int j = 0; j < 6; ++j) add(ring[0][0], ring[1][j], ring[1][(j + 1) % 6]);
+  for (int k = 1; k < rings; ++k) {
+    // Zip rings k and k+1 by angle: advance on the ring whose next vertex comes first.
+    const auto& in = ring[k];
+    const auto& out = ring[k + 1];
+    const std::size_t ni = in.size(), no = out.size();
+    std::size_t i = 0, o = 0;
+    while (i < ni || o < no) {
+      const double next_in = i < ni ? (i + 1 < ni ? angle[k][i + 1] : 2 * kPi) : 1e9;
+      const double next_out = o < no ? (o + 1 < no ? angle[k + 1][o + 1] : 2 * kPi) : 1e9;
+      if (next_in <= next_out) {
+        add(in[i % ni], in[(i + 1) % ni], out[o % no]);
+        ++i;
+      } else {
+        add(in[i % ni], out[(o + 1) % no], out[o % no]);
+        ++o;
+      }
+    }
+  }
+  s.open_regions = {0, 1};
+  return s;
+}
+
 GeneratedScene make_cube_frame(int resolution, double inner) {
   if (!(inner > 0 && inner < 1)) throw InputError("cube_frame: inner must lie in (0, 1)");
   GeneratedScene s;

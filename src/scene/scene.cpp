@@ -57,7 +57,7 @@ const std::vector<std::string> kTrackerKeys = {"enabled",
                                                "t1",
                                                "merge_distance"};
 const std::vector<std::string> kGenerators = {"cube_bubble", "double_bubble", "catenoid",
-                                              "cube_frame"};
+                                              "cube_frame", "twisted_wire"};
 /// Top-level keys whose value is an object that --set may create when missing.
 const std::vector<std::string> kSections = {"mesh",  "flow",     "tracker", "output",
                                             "check", "analytic", "targets", "render"};
@@ -244,6 +244,7 @@ void parse_mesh(const Parser& p, const json& m, const fs::path& base_dir, MeshSp
     known.push_back("b");
   }
   if (out.generator == "cube_frame") known.push_back("inner");
+  if (out.generator == "twisted_wire") known.insert(known.end(), {"radius", "amplitude", "twist"});
   p.check_keys(m, "mesh", known);
   const bool catenoid = out.generator == "catenoid";
   out.resolution = catenoid ? 32 : 8;
@@ -259,6 +260,9 @@ void parse_mesh(const Parser& p, const json& m, const fs::path& base_dir, MeshSp
     if (!(*out.inner > 0 && *out.inner < 1))
       p.fail("mesh.inner", "must be in (0, 1), got " + num(*out.inner));
   }
+  if (m.contains("radius")) out.radius = p.above(m["radius"], "mesh.radius", 0);
+  if (m.contains("amplitude")) out.amplitude = p.number(m["amplitude"], "mesh.amplitude");
+  if (m.contains("twist")) out.twist = p.small_int(m["twist"], "mesh.twist", 1);
 }
 
 void parse_flow(const Parser& p, const json& f, FlowSettings& s) {
@@ -689,6 +693,9 @@ json scene_to_json(const Scene& s) {
     if (s.mesh.a) m["a"] = *s.mesh.a;
     if (s.mesh.b) m["b"] = *s.mesh.b;
     if (s.mesh.inner) m["inner"] = *s.mesh.inner;
+    if (s.mesh.radius) m["radius"] = *s.mesh.radius;
+    if (s.mesh.amplitude) m["amplitude"] = *s.mesh.amplitude;
+    if (s.mesh.twist) m["twist"] = *s.mesh.twist;
   }
   j["mesh"] = m;
   if (s.open_regions) j["open_regions"] = *s.open_regions;
@@ -801,6 +808,9 @@ BuiltScene build_scene(const Scene& s) {
       g = make_catenoid(s.mesh.resolution, s.mesh.a.value_or(0.39565), s.mesh.b.value_or(0.28));
     } else if (gen == "cube_frame") {
       g = make_cube_frame(s.mesh.resolution, s.mesh.inner.value_or(0.4));
+    } else if (gen == "twisted_wire") {
+      g = make_twisted_wire(s.mesh.resolution, s.mesh.radius.value_or(1.0), s.mesh.amplitude.value_or(0.3),
+                            s.mesh.twist.value_or(2));
     } else {
       throw InputError(origin + ": mesh.generator: unknown generator '" + gen +
                        "'; known generators: " + join(kGenerators));

@@ -103,3 +103,12 @@ TEST(Acceptance, ConvergedDoubleBubbleFromAFileStaysOne) {
   EXPECT_NEAR(again["total_area"].get<double>(), a0, 5e-4 * a0);
   EXPECT_LE(again["max_volume_drift"].get<double>(), 1e-4);
 }
+
+TEST(Acceptance, TwistedWireFilmRelaxesToAMinimalSurface) {
+  const json s = run_scene("twisted_wire");
+  // The cone the film starts as has area 3.7054; the saddle-shaped minimal surface spanning the
+  // same 96-segment wire has 3.59690 (the same value is reached from a saddle-shaped start).
+  EXPECT_NEAR(s["total_area"].get<double>(), 3.59690, 2e-4 * 3.59690);
+  EXPECT_LT(s["kinetic_energy"].get<double>(), 1e-6);
+  EXPECT_EQ(s["max_faces_per_edge"].get<int>(), 2);
+}

@@ -150,7 +150,8 @@ TEST(FoamMesh, DataRoundTrip) {
 }
 
 TEST(FoamMesh, GeneratedScenesAreValid) {
-  for (auto s : {make_cube_bubble(3), make_double_bubble(3), make_catenoid(12), make_cube_frame(3)}) {
+  for (auto s : {make_cube_bubble(3), make_double_bubble(3), make_catenoid(12), make_cube_frame(3),
+                 make_twisted_wire(4)}) {
     for (Label r : s.open_regions) s.mesh.regions().set_open(r);
     const auto v = region_volumes(s.mesh);
     for (Label r : s.mesh.regions().closed()) s.mesh.regions()[r].target_volume = v[r];

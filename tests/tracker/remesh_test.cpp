@@ -126,7 +126,7 @@ TEST(Collapse, InsideASheetOnABorderAndBesideAWire) {
 TEST(Collapse, Refusals) {
   FoamMesh frame = prepared(make_cube_frame(2));
   const EdgeList edges = build_edges(frame);
-  int both_constrained = 0, junction_merge = 0;
+  int both_constrained = 0;
   for (Index e = 0; e < edges.size(); ++e) {
     const auto [a, b] = edges.ends[e];
     FoamMesh c = frame;
@@ -137,8 +137,7 @@ TEST(Collapse, Refusals) {
       EXPECT_EQ(why, "both ends are constrained");
       ++both_constrained;
     } else if (ra >= VertexRank::Triple && rb >= VertexRank::Triple && edges.valence(e) == 2) {
-      EXPECT_FALSE(why.empty());
-      ++junction_merge;
+      EXPECT_FALSE(why.empty());  // would merge two junction curves
     }
     if (why.empty()) {
       // Beside a constrained vertex, the constrained one stays put.
@@ -150,7 +149,6 @@ TEST(Collapse, Refusals) {
     }
   }
   EXPECT_GT(both_constrained, 0);
-  (void)junction_merge;
 }
 
 TEST(Flip, MakesANonDelaunayPairDelaunay) {
