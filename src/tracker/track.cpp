@@ -135,6 +135,19 @@ TrackerReport track(FoamMesh& mesh, const TrackerSettings& s) {
   if (!s.enabled) return rep;
   const double L = s.edge_length;
   const RewriteRules rules = rewrite_rules(s);
+  // Area thresholds follow the local target length, so refined regions are held to the same
+  // relative standard as the rest.
+  auto local = [&](double target) {
+    RewriteRules r = rules;
+    r.min_area = s.min_area_ratio * target * target;
+    return r;
+  };
+  // Target length of an edge (or vertex, a == b); vertices created after the field was built
+  // take L.
+  auto size_at = [&](const std::vector<double>& size, Index a, Index b) {
+    const auto at = [&](Index v) { return v < static_cast<Index>(size.size()) ? size[v] : L; };
+    return std::min(at(a), at(b));
+  };
   FaceGrid grid(mesh, 2.0 * L);
   const double split_angle = s.split_angle_deg * std::numbers::pi / 180.0;
 
@@ -154,7 +167,7 @@ TrackerReport track(FoamMesh& mesh, const TrackerSettings& s) {
     std::sort(cand.begin(), cand.end());
     for (const Candidate& c : cand) {
       if (!mesh.alive(VertexId(c.a)) || !mesh.alive(VertexId(c.b))) continue;
-      count(split_edge(mesh, c.a, c.b, rules, &grid), rep.splits, rep.refused);
+      count(split_edge(mesh, c.a, c.b, local(size_at(size, c.a, c.b)), &grid), rep.splits, rep.refused);
     }
   }
   // Collapses: shortest first (relative to the local target length).
@@ -170,20 +183,20 @@ TrackerReport track(FoamMesh& mesh, const TrackerSettings& s) {
     std::sort(cand.begin(), cand.end());
     for (const Candidate& c : cand) {
       if (!mesh.alive(VertexId(c.a)) || !mesh.alive(VertexId(c.b))) continue;
-      const double target = std::min(c.a < static_cast<Index>(size.size()) ? size[c.a] : L,
-                                     c.b < static_cast<Index>(size.size()) ? size[c.b] : L);
+      const double target = size_at(size, c.a, c.b);
       if (edge_len(mesh, c.a, c.b) >= s.min_edge_ratio * target) continue;
-      count(collapse_edge(mesh, c.a, c.b, rules, &grid), rep.collapses, rep.refused);
+      count(collapse_edge(mesh, c.a, c.b, local(target), &grid), rep.collapses, rep.refused);
     }
   }
   // Flips towards Delaunay (a refusal here is the common "already fine" case: not counted).
+  const std::vector<double> size = sizing_field(mesh, s);
   if (s.flips) {
     const EdgeList edges = build_edges(mesh);
     for (Index e = 0; e < edges.size(); ++e) {
       if (edges.valence(e) != 2) continue;
       const auto [a, b] = edges.ends[e];
       if (!mesh.alive(VertexId(a)) || !mesh.alive(VertexId(b))) continue;
-      if (flip_edge(mesh, a, b, rules, &grid).empty()) ++rep.flips;
+      if (flip_edge(mesh, a, b, local(size_at(size, a, b)), &grid).empty()) ++rep.flips;
     }
   }
   if (s.smoothing) {
@@ -192,7 +205,7 @@ TrackerReport track(FoamMesh& mesh, const TrackerSettings& s) {
     for (Index v = 0; v < mesh.vertex_slots(); ++v) {
       if (!mesh.alive(VertexId(v)) || mesh.constrained(VertexId(v))) continue;
       if (min_fan_angle(mesh, v) >= smooth_below) continue;
-      if (smooth_vertex(mesh, v, s.smoothing_weight, rules, &grid).empty()) ++rep.smoothed;
+      if (smooth_vertex(mesh, v, s.smoothing_weight, local(size_at(size, v, v)), &grid).empty()) ++rep.smoothed;
     }
   }
   mesh.compact();
