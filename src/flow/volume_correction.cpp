@@ -61,18 +61,59 @@ void vertex_sheets(const FoamMesh& mesh, VertexId v, std::vector<Sheet>& out) {
   }
 }
 
+/// Rows of the region system: row[label] (-1 for labels that are not closed) and its inverse.
+struct RegionRows {
+  std::vector<Index> row;
+  std::vector<Label> closed;
+};
+
+RegionRows closed_rows(const RegionTable& regions, Label nr) {
+  RegionRows out{std::vector<Index>(nr, -1), {}};
+  for (Label r : regions.closed()) {
+    if (r < nr) {
+      out.row[r] = static_cast<Index>(out.closed.size());
+      out.closed.push_back(r);
+    }
+  }
+  return out;
+}
+
+/// Solves the K×K symmetric positive (semi)definite region system given by `trip` for the
+/// volume errors ΔV = target - V of the closed regions. A cluster of closed regions touching no
+/// open region makes it singular (a common pressure does nothing): a tiny diagonal shift picks
+/// the minimum-norm solution and leaves every well-posed cluster unchanged to round-off. Rows of
+/// regions without films get a unit diagonal (zero solution).
+Eigen::VectorXd solve_region_system(const FoamMesh& mesh, const std::vector<Label>& closed,
+                                    const std::vector<double>& vols,
+                                    const std::vector<Eigen::Triplet<double>>& trip) {
+  const auto k = static_cast<Index>(closed.size());
+  Eigen::SparseMatrix<double> m(k, k);
+  m.setFromTriplets(trip.begin(), trip.end());
+  double trace = 0;
+  for (Index i = 0; i < k; ++i) trace += m.coeff(i, i);
+  const double shift = 1e-12 * (trace > 0 ? trace / k : 1.0);
+  Eigen::VectorXd rhs(k);
+  for (Index i = 0; i < k; ++i) {
+    const double t = mesh.regions()[closed[i]].target_volume;
+    rhs[i] = std::isfinite(t) ? t - vols[closed[i]] : 0.0;
+    m.coeffRef(i, i) += m.coeff(i, i) > 0 ? shift : 1.0;
+  }
+  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver(m);
+  if (solver.info() != Eigen::Success) {
+    throw SimulationError("volume correction: the region system could not be factorised");
+  }
+  Eigen::VectorXd x = solver.solve(rhs);
+  for (Index i = 0; i < k; ++i) {
+    if (!std::isfinite(x[i])) x[i] = 0.0;
+  }
+  return x;
+}
+
 /// Solves M d = ΔV for the closed regions; d indexed by label (0 for open and dead regions).
 std::vector<double> solve_pressures(const FoamMesh& mesh, const std::vector<double>& vols) {
   const RegionTable& regions = mesh.regions();
   const Label nr = static_cast<Label>(vols.size());
-  std::vector<Index> row(nr, -1);
-  std::vector<Label> closed;
-  for (Label r : regions.closed()) {
-    if (r < nr) {
-      row[r] = static_cast<Index>(closed.size());
-      closed.push_back(r);
-    }
-  }
+  const auto [row, closed] = closed_rows(regions, nr);
   std::vector<double> d(nr, 0.0);
   if (closed.empty()) return d;
   const auto areas = interface_areas(mesh);
@@ -88,25 +129,10 @@ std::vector<double> solve_pressures(const FoamMesh& mesh, const std::vector<doub
       trip.emplace_back(rb, ra, -ia.area);
     }
   }
+  for (std::size_t i = 0; i < diag.size(); ++i) trip.emplace_back(static_cast<Index>(i), static_cast<Index>(i), diag[i]);
+  const Eigen::VectorXd x = solve_region_system(mesh, closed, vols, trip);
   const auto k = static_cast<Index>(closed.size());
-  // A cluster of closed regions touching no open region makes M singular (a common pressure
-  // does nothing); a tiny diagonal shift picks the minimum-norm pressures and leaves the
-  // solution of every well-posed cluster unchanged to round-off.
-  double trace = 0;
-  for (double x : diag) trace += x;
-  const double shift = 1e-12 * (trace > 0 ? trace / k : 1.0);
-  Eigen::VectorXd rhs(k);
-  for (Index i = 0; i < k; ++i) {
-    const double t = regions[closed[i]].target_volume;
-    rhs[i] = std::isfinite(t) ? t - vols[closed[i]] : 0.0;
-    trip.emplace_back(i, i, diag[i] > 0 ? diag[i] + shift : 1.0);
-  }
-  Eigen::SparseMatrix<double> m(k, k);
-  m.setFromTriplets(trip.begin(), trip.end());
-  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver(m);
-  if (solver.info() != Eigen::Success) throw SimulationError("volume correction: the region system could not be factorised");
-  const Eigen::VectorXd x = solver.solve(rhs);
-  for (Index i = 0; i < k; ++i) d[closed[i]] = std::isfinite(x[i]) ? x[i] : 0.0;
+  for (Index i = 0; i < k; ++i) d[closed[i]] = x[i];
   return d;
 }
 
@@ -179,15 +205,7 @@ void vertex_volume_gradients(const FoamMesh& mesh, VertexId v, std::vector<Volum
 void gradient_correction(const FoamMesh& mesh, const std::vector<double>& vols, std::vector<Vec3>& disp) {
   const RegionTable& regions = mesh.regions();
   const Label nr = static_cast<Label>(vols.size());
-  std::vector<Index> row(nr, -1);
-  std::vector<Label> closed;
-  for (Label r : regions.closed()) {
-    if (r < nr) {
-      row[r] = static_cast<Index>(closed.size());
-      closed.push_back(r);
-    }
-  }
-  const auto k = static_cast<Index>(closed.size());
+  const auto [row, closed] = closed_rows(regions, nr);
   const std::vector<double> mass = lumped_masses(mesh);
   std::vector<Eigen::Triplet<double>> trip;
   std::vector<VolumeGradient> grads;
@@ -205,20 +223,7 @@ void gradient_correction(const FoamMesh& mesh, const std::vector<double>& vols, 
       }
     }
   }
-  Eigen::SparseMatrix<double> m(k, k);
-  m.setFromTriplets(trip.begin(), trip.end());
-  double trace = 0;
-  for (Index i = 0; i < k; ++i) trace += m.coeff(i, i);
-  const double shift = 1e-12 * (trace > 0 ? trace / k : 1.0);
-  Eigen::VectorXd rhs(k);
-  for (Index i = 0; i < k; ++i) {
-    const double t = regions[closed[i]].target_volume;
-    rhs[i] = std::isfinite(t) ? t - vols[closed[i]] : 0.0;
-    m.coeffRef(i, i) += m.coeff(i, i) > 0 ? shift : 1.0;
-  }
-  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver(m);
-  if (solver.info() != Eigen::Success) throw SimulationError("volume correction: the region system could not be factorised");
-  const Eigen::VectorXd lambda = solver.solve(rhs);
+  const Eigen::VectorXd lambda = solve_region_system(mesh, closed, vols, trip);
   std::fill(disp.begin(), disp.end(), Vec3::Zero());
   for (Index v = 0; v < nv; ++v) {
     if (!mesh.alive(VertexId(v)) || mesh.constrained(VertexId(v)) || !(mass[v] > 0)) continue;
@@ -226,7 +231,7 @@ void gradient_correction(const FoamMesh& mesh, const std::vector<double>& vols, 
     Vec3 d = Vec3::Zero();
     for (const auto& g : grads) {
       const Index r = g.region < nr ? row[g.region] : -1;
-      if (r >= 0 && std::isfinite(lambda[r])) d += lambda[r] * g.g;
+      if (r >= 0) d += lambda[r] * g.g;
     }
     disp[v] = d / mass[v];
   }

@@ -1,5 +1,7 @@
 #include <gtest/gtest.h>
 
+#include "temp_dir.hpp"
+
 #include <atomic>
 #include <filesystem>
 #include <fstream>
@@ -15,25 +17,9 @@ namespace {
 
 namespace fs = std::filesystem;
 
-class ObjDir {
+class ObjDir : public testing::TempDir {
  public:
-  ObjDir() {
-    static std::atomic<int> counter{0};
-    std::random_device rd;
-    path_ = fs::temp_directory_path() /
-            ("plateau_obj_test_" + std::to_string(rd()) + "_" + std::to_string(counter++));
-    fs::create_directories(path_);
-  }
-  ~ObjDir() {
-    std::error_code ec;
-    fs::remove_all(path_, ec);
-  }
-  ObjDir(const ObjDir&) = delete;
-  ObjDir& operator=(const ObjDir&) = delete;
-  [[nodiscard]] fs::path operator/(const std::string& name) const { return path_ / name; }
-
- private:
-  fs::path path_;
+  ObjDir() : testing::TempDir("plateau_obj_test") {}
 };
 
 void write_text(const fs::path& file, const std::string& text) {
