@@ -202,37 +202,40 @@ void vertex_volume_gradients(const FoamMesh& mesh, VertexId v, std::vector<Volum
 /// The constraint-gradient correction: Δx_i = Σ_r λ_r ∂V_r/∂x_i / m_i with J M⁻¹ Jᵀ λ = ΔV, the
 /// mass-weighted least-norm displacement that meets every target to first order. Its fixed point
 /// is exactly the discrete constrained minimum (∇A = Σ λ ∇V), at junctions too.
-void gradient_correction(const FoamMesh& mesh, const std::vector<double>& vols, std::vector<Vec3>& disp) {
+void gradient_correction(const FoamMesh& mesh, const std::vector<double>& vols, const std::vector<double>& mass,
+                         std::vector<Vec3>& disp) {
   const RegionTable& regions = mesh.regions();
   const Label nr = static_cast<Label>(vols.size());
   const auto [row, closed] = closed_rows(regions, nr);
-  const std::vector<double> mass = lumped_masses(mesh);
-  std::vector<Eigen::Triplet<double>> trip;
-  std::vector<VolumeGradient> grads;
+  // Each vertex's gradients, computed once: (row, ∂V/∂x) in a flat array with offsets.
   const Index nv = mesh.vertex_slots();
+  std::vector<std::pair<Index, Vec3>> flat;
+  std::vector<Index> offset(nv + 1, 0);
+  std::vector<VolumeGradient> grads;
   for (Index v = 0; v < nv; ++v) {
+    offset[v] = static_cast<Index>(flat.size());
     if (!mesh.alive(VertexId(v)) || mesh.constrained(VertexId(v)) || !(mass[v] > 0)) continue;
     vertex_volume_gradients(mesh, VertexId(v), grads);
-    for (const auto& gi : grads) {
-      const Index ri = gi.region < nr ? row[gi.region] : -1;
-      if (ri < 0) continue;
-      for (const auto& gj : grads) {
-        const Index rj = gj.region < nr ? row[gj.region] : -1;
-        if (rj < 0) continue;
-        trip.emplace_back(ri, rj, gi.g.dot(gj.g) / mass[v]);
+    for (const auto& g : grads) {
+      const Index r = g.region < nr ? row[g.region] : -1;
+      if (r >= 0) flat.emplace_back(r, g.g);
+    }
+  }
+  offset[nv] = static_cast<Index>(flat.size());
+  std::vector<Eigen::Triplet<double>> trip;
+  for (Index v = 0; v < nv; ++v) {
+    for (Index i = offset[v]; i < offset[v + 1]; ++i) {
+      for (Index j = offset[v]; j < offset[v + 1]; ++j) {
+        trip.emplace_back(flat[i].first, flat[j].first, flat[i].second.dot(flat[j].second) / mass[v]);
       }
     }
   }
   const Eigen::VectorXd lambda = solve_region_system(mesh, closed, vols, trip);
   std::fill(disp.begin(), disp.end(), Vec3::Zero());
   for (Index v = 0; v < nv; ++v) {
-    if (!mesh.alive(VertexId(v)) || mesh.constrained(VertexId(v)) || !(mass[v] > 0)) continue;
-    vertex_volume_gradients(mesh, VertexId(v), grads);
+    if (offset[v] == offset[v + 1]) continue;
     Vec3 d = Vec3::Zero();
-    for (const auto& g : grads) {
-      const Index r = g.region < nr ? row[g.region] : -1;
-      if (r >= 0) d += lambda[r] * g.g;
-    }
+    for (Index i = offset[v]; i < offset[v + 1]; ++i) d += lambda[flat[i].first] * flat[i].second;
     disp[v] = d / mass[v];
   }
 }
@@ -247,9 +250,13 @@ double correct_volumes(FoamMesh& mesh, const FlowSettings& settings, double dt) 
   std::vector<Vec3> disp(nv);
   std::vector<std::uint8_t> junction(nv, 0);
   std::vector<Sheet> sheets;
+  // Masses weight the displacement only; those of the uncorrected state serve every pass.
+  const std::vector<double> mass = settings.junction_rule == JunctionRule::ConstraintGradient
+                                       ? lumped_masses(mesh)
+                                       : std::vector<double>{};
   for (int pass = 0; pass < settings.volume_iterations && err > settings.volume_tolerance; ++pass) {
     if (settings.junction_rule == JunctionRule::ConstraintGradient) {
-      gradient_correction(mesh, vols, disp);
+      gradient_correction(mesh, vols, mass, disp);
     } else {
     const std::vector<double> d = solve_pressures(mesh, vols);
     std::fill(disp.begin(), disp.end(), Vec3::Zero());
