@@ -226,10 +226,11 @@ std::string check_rewrite(const FoamMesh& mesh, const Rewrite& r, const RewriteR
         if (removed.count(f) || moved_faces.count(f)) continue;  // moved faces are in `changed`
         const Tri& t = mesh.tri(FaceId(f));
         // Boxes apart: no contact possible (closed boxes, so touching still goes to the exact test).
-        Vec3 flo = pv.position(t[0]), fhi = flo;
+        // Faces that stay and are not moved keep their current positions.
+        Vec3 flo = mesh.position(VertexId(t[0])), fhi = flo;
         for (int k = 1; k < 3; ++k) {
-          flo = flo.cwiseMin(pv.position(t[k]));
-          fhi = fhi.cwiseMax(pv.position(t[k]));
+          flo = flo.cwiseMin(mesh.position(VertexId(t[k])));
+          fhi = fhi.cwiseMax(mesh.position(VertexId(t[k])));
         }
         if ((flo.array() > hi.array()).any() || (fhi.array() < lo.array()).any()) continue;
         const Tri to{local(t[0], map), local(t[1], map), local(t[2], map)};
