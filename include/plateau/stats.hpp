@@ -43,6 +43,11 @@ struct MeshMeasure {
 /// Measures `mesh` (angles skip constrained vertices, as at wires Plateau's laws do not hold).
 MeshMeasure measure_mesh(const FoamMesh& mesh);
 
+/// Writes the keys that summary.json and `plateau measure --json` share: volumes by label
+/// (`region_volumes`, `region_target_volumes`), `max_volume_drift`, junction counts, Plateau
+/// angle RMS and maxima, and `kinetic_energy`.
+void add_measure_keys(nlohmann::json& j, const MeshMeasure& m);
+
 /// Exact check that no two live triangles of `mesh` intersect (see find_intersecting_pairs).
 bool intersection_free(const FoamMesh& mesh);
 

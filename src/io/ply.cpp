@@ -374,6 +374,15 @@ struct Value {
 };
 
 /// Reads ASCII data: one record per line, blank lines ignored.
+/// A list's length as read, rejected when negative.
+std::uint64_t list_length(const Value& v, const Property& p, const std::string& where) {
+  if (v.integer < 0) {
+    throw InputError(where + ": list " + quote_text(p.name) + " has negative length " +
+                     std::to_string(v.integer));
+  }
+  return static_cast<std::uint64_t>(v.integer);
+}
+
 class AsciiSource {
  public:
   AsciiSource(const std::string& file, std::string_view data, const Header& h)
@@ -436,14 +445,9 @@ class AsciiSource {
     return v;
   }
 
-  /// Reads a list length and checks that the line holds that many more values.
+  /// Reads a list length (the caller checks that the line holds that many more values).
   std::uint64_t list_count(const Property& p) {
-    const Value v = scalar(p, p.count_type);
-    if (v.integer < 0) {
-      throw InputError(where() + ": list " + quote_text(p.name) + " has negative length " +
-                       std::to_string(v.integer));
-    }
-    return static_cast<std::uint64_t>(v.integer);
+    return list_length(scalar(p, p.count_type), p, where());
   }
 
   void check_list_fits(const Property& p, std::uint64_t n) {
@@ -556,12 +560,7 @@ class BinarySource {
   }
 
   std::uint64_t list_count(const Property& p) {
-    const Value v = scalar(p, p.count_type);
-    if (v.integer < 0) {
-      throw InputError(where() + ": list " + quote_text(p.name) + " has negative length " +
-                       std::to_string(v.integer));
-    }
-    return static_cast<std::uint64_t>(v.integer);
+    return list_length(scalar(p, p.count_type), p, where());
   }
 
   void check_list_fits(const Property& p, std::uint64_t n) {

@@ -235,6 +235,30 @@ FileMeasure measure_file(const std::filesystem::path& file, const std::filesyste
   return out;
 }
 
+namespace {
+
+nlohmann::json by_label(const std::map<Label, double>& values) {
+  nlohmann::json o = nlohmann::json::object();
+  for (const auto& [l, v] : values) o[std::to_string(l)] = v;
+  return o;
+}
+
+}  // namespace
+
+void add_measure_keys(nlohmann::json& j, const MeshMeasure& m) {
+  j["region_volumes"] = by_label(m.volumes);
+  j["region_target_volumes"] = by_label(m.targets);
+  j["max_volume_drift"] = m.max_volume_drift;
+  j["triple_junction_edges"] = m.junctions.triple_edges;
+  j["quad_junction_vertices"] = m.junctions.quad_vertices;
+  j["max_faces_per_edge"] = m.junctions.max_faces_per_edge;
+  j["triple_angle_rms_deg"] = m.triple_angle_rms_deg;
+  j["triple_angle_max_deg"] = m.triple_angle_max_deg;
+  j["quad_angle_rms_deg"] = m.quad_angle_rms_deg;
+  j["quad_angle_max_deg"] = m.quad_angle_max_deg;
+  j["kinetic_energy"] = m.kinetic_energy;
+}
+
 nlohmann::json file_measure_to_json(const FileMeasure& fm) {
   const MeshMeasure& m = fm.measure;
   nlohmann::json j;
@@ -244,25 +268,10 @@ nlohmann::json file_measure_to_json(const FileMeasure& fm) {
   j["vertices"] = m.vertices;
   j["faces"] = m.faces;
   j["total_area"] = m.total_area;
-  auto by_label = [](const std::map<Label, double>& values) {
-    nlohmann::json o = nlohmann::json::object();
-    for (const auto& [l, v] : values) o[std::to_string(l)] = v;
-    return o;
-  };
-  j["region_volumes"] = by_label(m.volumes);
-  j["region_target_volumes"] = by_label(m.targets);
+  add_measure_keys(j, m);
   j["volume_drift"] = by_label(m.drift);
-  j["max_volume_drift"] = m.max_volume_drift;
-  j["triple_junction_edges"] = m.junctions.triple_edges;
   j["higher_junction_edges"] = m.junctions.higher_edges;
   j["boundary_edges"] = m.junctions.boundary_edges;
-  j["quad_junction_vertices"] = m.junctions.quad_vertices;
-  j["max_faces_per_edge"] = m.junctions.max_faces_per_edge;
-  j["triple_angle_rms_deg"] = m.triple_angle_rms_deg;
-  j["triple_angle_max_deg"] = m.triple_angle_max_deg;
-  j["quad_angle_rms_deg"] = m.quad_angle_rms_deg;
-  j["quad_angle_max_deg"] = m.quad_angle_max_deg;
-  j["kinetic_energy"] = m.kinetic_energy;
   j["intersection_free"] = fm.intersection_free;
   return j;
 }

@@ -212,21 +212,7 @@ void Driver::write_summary(RunStatus status, const std::string& diagnosis) {
   s["open_regions"] = regions.open();
   s["closed_regions"] = regions.closed();
   s["total_area"] = m.total_area;
-  json vols = json::object();
-  for (const auto& [l, v] : m.volumes) vols[std::to_string(l)] = v;
-  s["region_volumes"] = vols;
-  json targets = json::object();
-  for (const auto& [l, v] : m.targets) targets[std::to_string(l)] = v;
-  s["region_target_volumes"] = targets;
-  s["max_volume_drift"] = m.max_volume_drift;
-  s["triple_junction_edges"] = m.junctions.triple_edges;
-  s["quad_junction_vertices"] = m.junctions.quad_vertices;
-  s["max_faces_per_edge"] = m.junctions.max_faces_per_edge;
-  s["triple_angle_rms_deg"] = m.triple_angle_rms_deg;
-  s["triple_angle_max_deg"] = m.triple_angle_max_deg;
-  s["quad_angle_rms_deg"] = m.quad_angle_rms_deg;
-  s["quad_angle_max_deg"] = m.quad_angle_max_deg;
-  s["kinetic_energy"] = m.kinetic_energy;
+  add_measure_keys(s, m);
   s["intersection_free"] = intersection_free(mesh);
   const TrackerReport& t = st_.tracker_totals;
   s["topology_events"] = {

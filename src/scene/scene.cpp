@@ -1,6 +1,7 @@
 // Scene loading: strict JSON parsing with dotted-path messages, --set overrides, and the mesh a
 // scene builds.
 #include "plateau/scene.hpp"
+#include "plateau/stats.hpp"
 
 #include <algorithm>
 #include <charconv>
@@ -75,14 +76,6 @@ bool contains(const std::vector<std::string>& items, const std::string& s) {
   return std::find(items.begin(), items.end(), s) != items.end();
 }
 
-std::string num(double x) {
-  if (std::isnan(x)) return "nan";
-  if (std::isinf(x)) return x > 0 ? "inf" : "-inf";
-  char buf[64];
-  const auto r = std::to_chars(buf, buf + sizeof(buf), x);
-  return std::string(buf, r.ptr);
-}
-
 std::string child(const std::string& path, const std::string& key) {
   return path.empty() ? key : path + "." + key;
 }
@@ -131,7 +124,7 @@ class Parser {
 
   double finite(const json& v, const std::string& path) const {
     const double x = number(v, path);
-    if (!std::isfinite(x)) fail(path, "expected a finite number, got " + num(x));
+    if (!std::isfinite(x)) fail(path, "expected a finite number, got " + format_double(x));
     return x;
   }
 
@@ -139,7 +132,7 @@ class Parser {
   double above(const json& v, const std::string& path, double lo) const {
     const double x = number(v, path);
     if (!std::isfinite(x) || !(x > lo))
-      fail(path, "must be finite and > " + num(lo) + ", got " + num(x));
+      fail(path, "must be finite and > " + format_double(lo) + ", got " + format_double(x));
     return x;
   }
 
@@ -149,8 +142,8 @@ class Parser {
     const double x = number(v, path);
     const bool ok = std::isfinite(x) && (open_lo ? x > lo : x >= lo) && x <= hi;
     if (!ok) {
-      fail(path, std::string("must be in ") + (open_lo ? "(" : "[") + num(lo) + ", " + num(hi) +
-                     "], got " + num(x));
+      fail(path, std::string("must be in ") + (open_lo ? "(" : "[") + format_double(lo) + ", " + format_double(hi) +
+                     "], got " + format_double(x));
     }
     return x;
   }
@@ -168,7 +161,7 @@ class Parser {
                v.get<double>() == std::floor(v.get<double>()) && std::abs(v.get<double>()) < 9e15) {
       n = static_cast<std::int64_t>(v.get<double>());
     } else {
-      fail(path, "expected an integer, got " + (v.is_number() ? num(v.get<double>()) : kind_of(v)));
+      fail(path, "expected an integer, got " + (v.is_number() ? format_double(v.get<double>()) : kind_of(v)));
     }
     if (n < lo) fail(path, "must be >= " + std::to_string(lo) + ", got " + std::to_string(n));
     return n;
@@ -258,7 +251,7 @@ void parse_mesh(const Parser& p, const json& m, const fs::path& base_dir, MeshSp
   if (m.contains("inner")) {
     out.inner = p.number(m["inner"], "mesh.inner");
     if (!(*out.inner > 0 && *out.inner < 1))
-      p.fail("mesh.inner", "must be in (0, 1), got " + num(*out.inner));
+      p.fail("mesh.inner", "must be in (0, 1), got " + format_double(*out.inner));
   }
   if (m.contains("radius")) out.radius = p.above(m["radius"], "mesh.radius", 0);
   if (m.contains("amplitude")) out.amplitude = p.number(m["amplitude"], "mesh.amplitude");
@@ -318,7 +311,7 @@ void parse_tracker(const Parser& p, const json& t, TrackerSettings& s) {
     s.max_edge_ratio = p.above(t["max_edge_ratio"], "tracker.max_edge_ratio", 1);
   if (!(s.max_edge_ratio > s.min_edge_ratio)) {
     p.fail("tracker.max_edge_ratio", "must be greater than tracker.min_edge_ratio (" +
-                                         num(s.min_edge_ratio) + "), got " + num(s.max_edge_ratio));
+                                         format_double(s.min_edge_ratio) + "), got " + format_double(s.max_edge_ratio));
   }
   if (t.contains("min_angle_deg"))
     s.min_angle_deg = p.in_range(t["min_angle_deg"], "tracker.min_angle_deg", 0, 60, false);
@@ -873,7 +866,7 @@ BuiltScene build_scene(const Scene& s) {
     if (!(v > 0)) {
       throw InputError(
           (data.source.empty() ? origin : data.source) + ": closed region " + std::to_string(l) +
-          " encloses volume " + num(v) +
+          " encloses volume " + format_double(v) +
           " <= 0: it looks inverted (its faces' front and back labels are swapped) or it is "
           "not a closed bubble (list it in open_regions)");
     }

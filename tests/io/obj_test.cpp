@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include "io/error_expectations.hpp"
 #include "temp_dir.hpp"
 
 #include <atomic>
@@ -27,27 +28,8 @@ void write_text(const fs::path& file, const std::string& text) {
   out << text;
 }
 
-template <class F>
-std::string input_error(F&& f) {
-  try {
-    f();
-  } catch (const InputError& e) {
-    return e.what();
-  } catch (const std::exception& e) {
-    ADD_FAILURE() << "expected InputError, got another exception: " << e.what();
-    return {};
-  }
-  ADD_FAILURE() << "expected InputError, nothing was thrown";
-  return {};
-}
-
-void expect_message(const std::string& msg, const std::string& prefix,
-                    const std::vector<std::string>& parts) {
-  EXPECT_TRUE(msg.starts_with(prefix)) << "message: " << msg << "\nexpected prefix: " << prefix;
-  for (const auto& p : parts) {
-    EXPECT_NE(msg.find(p), std::string::npos) << "message: " << msg << "\nmissing: " << p;
-  }
-}
+using testing::expect_message;
+using testing::input_error;
 
 /// Writes `obj` and `labels` and checks the error of reading them; `in_labels` selects which
 /// file the message must name.

@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include "io/error_expectations.hpp"
 #include "temp_dir.hpp"
 
 #include <algorithm>
@@ -63,28 +64,8 @@ class Bytes {
   std::string s_;
 };
 
-/// The message of the InputError thrown by `f` (a test failure if none is thrown).
-template <class F>
-std::string input_error(F&& f) {
-  try {
-    f();
-  } catch (const InputError& e) {
-    return e.what();
-  } catch (const std::exception& e) {
-    ADD_FAILURE() << "expected InputError, got another exception: " << e.what();
-    return {};
-  }
-  ADD_FAILURE() << "expected InputError, nothing was thrown";
-  return {};
-}
-
-void expect_message(const std::string& msg, const std::string& prefix,
-                    const std::vector<std::string>& parts) {
-  EXPECT_TRUE(msg.starts_with(prefix)) << "message: " << msg << "\nexpected prefix: " << prefix;
-  for (const auto& p : parts) {
-    EXPECT_NE(msg.find(p), std::string::npos) << "message: " << msg << "\nmissing: " << p;
-  }
-}
+using testing::expect_message;
+using testing::input_error;
 
 /// Reads `text` from a file named `name` in `dir` and checks the error message.
 void expect_ply_error(const TempDir& dir, const std::string& text, int line,
