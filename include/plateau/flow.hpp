@@ -4,6 +4,7 @@
 #pragma once
 
 #include <functional>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -39,12 +40,21 @@ struct FlowSettings {
   double cfl_safety = 0.9;        ///< fraction of the stability bound a sub-step may use
   double max_travel = 0.3;        ///< largest move per sub-step, as a fraction of the shortest incident edge
   bool adaptive_substeps = true;  ///< sub-step when dt exceeds the bound (logged); else error
+  /// Displacement limiter: no two primitives that share no vertex (point-triangle, edge-edge) come
+  /// closer than `clearance` during a sub-step (see limit_displacements()).
+  bool limiter = true;
+  double clearance = 0;     ///< δ of the limiter (absolute); 0 = 1e-3 × the mean edge length
+  /// After each sub-step, undo the moves of vertices of crossing triangles (exact test) until
+  /// none cross (see freeze_crossings()). Costs a full exact check per sub-step: for tests and
+  /// checked runs.
+  bool exact_check = false;
 };
 
 /// Milliseconds spent in each part of a step.
 struct StepTimings {
   double area_gradient = 0;
   double volume_correction = 0;
+  double limiter = 0;  ///< displacement limiter and exact check
   double other = 0;
 };
 
@@ -52,8 +62,32 @@ struct StepReport {
   int substeps = 1;          ///< sub-steps taken (1 unless dt exceeded the stability bound)
   double stable_dt = 0;      ///< the stability bound of the mesh at the start of the step
   double max_volume_error = 0;  ///< max relative |V - target| / target after the correction
+  Index limited = 0;   ///< vertex moves shortened by the displacement limiter (summed over sub-steps)
+  Index unresolved = 0;  ///< primitive pairs only scripted motion brought too close
+  Index frozen = 0;    ///< vertex moves undone by the exact check
   StepTimings timings;
 };
+
+struct LimiterReport {
+  Index candidates = 0;  ///< primitive pairs close enough to need a test
+  Index limited = 0;     ///< vertices whose displacement was scaled down
+  Index unresolved = 0;  ///< pairs that constrained (scripted) motion alone brings too close
+  double min_factor = 1; ///< smallest displacement scale applied
+};
+
+/// Displacement limiter. `before` holds the positions at the start of the move (slot-indexed);
+/// the mesh holds the proposed ones. For every point-triangle and edge-edge pair sharing no
+/// vertex, the distance can shrink along the straight-line move by at most the smaller of the
+/// corners' largest relative displacement and the sum of their largest displacements; where that
+/// would bring the pair within `delta`, the free vertices' displacements are scaled down (smallest
+/// factor per vertex) until every pair keeps `delta`. Scaled vertices get velocity =
+/// displacement / h (h > 0). Constrained vertices are never changed.
+LimiterReport limit_displacements(FoamMesh& mesh, std::span<const Vec3> before, double delta, double h);
+
+/// Exact fallback: while any two triangles cross (exact test), moves the vertices of the crossing
+/// triangles back to `before` (velocity zero). Returns the number of vertex moves undone. If the
+/// crossing already existed in `before`, it stops once nothing is left to undo.
+Index freeze_crossings(FoamMesh& mesh, std::span<const Vec3> before);
 
 /// Largest stable time step of the current mesh for surface tension σ: 2/√(β λ), with λ a
 /// Gershgorin bound on the largest eigenvalue of M⁻¹L' (L' the extended cotangent matrix,

@@ -3,6 +3,7 @@
 // steady state.
 #pragma once
 
+#include <cstdint>
 #include <optional>
 #include <string>
 #include <vector>
@@ -41,6 +42,40 @@ GeneratedScene make_cube_frame(int resolution, double inner = 0.4);
 /// `rings` concentric rings with about equal spacing, starting as the cone from the centre to the
 /// wire; the wire ring is constrained. Regions 0 (above) and 1 (below), both open.
 GeneratedScene make_twisted_wire(int rings, double radius = 1.0, double amplitude = 0.3, int twist = 2);
+
+// ---- topology-change scenes (generators_foam.cpp) ---------------------------------------
+
+/// `cells`³ cubic cells of volume `cell_volume` in air 0, each its own bubble: labels 1..cells³
+/// with x fastest (label 1 + x + cells·(y + cells·z)); `resolution` = grid per cell face side
+/// (5 cells at resolution 4: 5886 vertices, 14400 faces). Throws InputError for cells outside
+/// [1, 40] or a non-positive volume.
+GeneratedScene make_lattice(int cells, int resolution, double cell_volume = 1.0);
+/// Six cubic bubbles of volume `volume` (labels 1–3 in the front row, 4–6 in the back row, in
+/// air 0), the back row shifted by half a bubble along x so that bubbles meet only on triple
+/// borders and tetrahedral quad points. `resolution` = grid per bubble face side, even (12:
+/// 4117 vertices, 8496 faces). Throws InputError for an odd resolution.
+GeneratedScene make_six_bubbles(int resolution, double volume = 1.0);
+/// The labels of a `cells`³ block for make_foam (indexed x + cells·(y + cells·z), labels 1..N
+/// in order of first cell): groups of 1 to 4 face-connected cells drawn with std::mt19937_64
+/// seeded by `seed`, the same on every platform.
+std::vector<Label> foam_cell_labels(int cells, std::uint64_t seed);
+/// A foam of bubbles of 1 to 4 cubic cells of volume `cell_volume` each (labels of
+/// foam_cell_labels(), in air 0): films only between different bubbles. `resolution` = grid per
+/// cell face side (5 cells at resolution 4, seed 1: 54 bubbles, 5223 vertices). Where four
+/// bubbles meet on a cell edge the start needs T1 moves.
+GeneratedScene make_foam(int cells, int resolution, std::uint64_t seed, double cell_volume = 1.0);
+/// Two cubic bubbles of volume `volume` (region 1 at −x, 2 at +x, in air 0) with facing sides
+/// `gap` apart, every vertex moving at `speed` towards the other bubble. `resolution` = grid per
+/// face side (10: 1204 vertices). The analytic area is the double bubble's they merge into.
+GeneratedScene make_two_bubbles(int resolution, double volume = 1.0, double gap = 0.6,
+                                double speed = 0.5);
+/// A flat film at z = 0 spanning the wire square [−half_width, half_width]² (its border
+/// vertices constrained; region 0 above, 1 below, both open) and a cubic bubble (region 2,
+/// volume `volume`) centred above it with its bottom face at z = `gap`, every bubble vertex
+/// moving down at `speed`. `resolution` = grid per bubble face side; the film has the same
+/// spacing (10: 1563 vertices).
+GeneratedScene make_bubble_on_film(int resolution, double volume = 1.0, double gap = 0.3,
+                                   double speed = 0.5, double half_width = 1.5);
 
 /// Catenoid area π a² (sinh(2b/a) + 2b/a).
 double catenoid_area(double a, double b);

@@ -25,6 +25,16 @@
 
 namespace plateau {
 
+/// Wall time of one step and of its parts, in milliseconds; summary.json reports their medians.
+/// `other` is per_step minus the three parts (events, the undo copy, compaction, checks, frames).
+struct RunTimings {
+  double area_gradient = 0;
+  double volume_correction = 0;
+  double tracker = 0;
+  double other = 0;
+  double per_step = 0;
+};
+
 /// What the driver reports after each step.
 struct RunProgress {
   std::int64_t step = 0;        ///< steps done
@@ -35,6 +45,7 @@ struct RunProgress {
   /// Set when this step wrote a frame (then `row` holds its stats).
   bool frame = false;
   const StatsRow* row = nullptr;
+  RunTimings timings;  ///< this step's timings
 };
 
 struct RunOptions {

@@ -26,17 +26,30 @@ namespace plateau {
 
 /// Where the mesh comes from: a generator of generators.hpp or a file read with read_mesh().
 struct MeshSpec {
-  /// "cube_bubble", "double_bubble", "catenoid" or "cube_frame"; empty when `file` is used.
+  /// "cube_bubble", "double_bubble", "catenoid", "cube_frame", "twisted_wire", "lattice",
+  /// "six_bubbles", "foam", "two_bubbles" or "bubble_on_film"; empty when `file` is used.
   std::string generator;
-  /// Grid cells per cube face side, or ring segments for the catenoid.
+  /// Grid cells per cube (or cell) face side, ring segments for the catenoid, rings for the
+  /// twisted wire.
   int resolution = 8;
-  std::optional<double> volume;  ///< cube_bubble (default 8), double_bubble (default 2.0612)
+  /// cube_bubble (default 8), double_bubble (2.0612), each cell of lattice and foam (1), each
+  /// bubble of six_bubbles, two_bubbles and bubble_on_film (1)
+  std::optional<double> volume;
   std::optional<double> a;       ///< catenoid neck parameter (default 0.39565)
   std::optional<double> b;       ///< catenoid ring half-distance (default 0.28)
   std::optional<double> inner;   ///< cube_frame bubble half-size (default 0.4)
   std::optional<double> radius;     ///< twisted_wire loop radius (default 1)
   std::optional<double> amplitude;  ///< twisted_wire height of the twist (default 0.3)
   std::optional<int> twist;         ///< twisted_wire number of up-down waves (default 2)
+  std::optional<int> cells;         ///< lattice, foam: cells per side of the block (default 5)
+  std::optional<std::uint64_t> seed;  ///< foam: seed of the cell grouping (default 1)
+  /// two_bubbles: gap between the facing sides (default 0.6); bubble_on_film: height of the
+  /// bubble's bottom above the film (default 0.3)
+  std::optional<double> gap;
+  /// two_bubbles: initial speed of each bubble towards the other; bubble_on_film: initial
+  /// downward speed of the bubble (default 0.5 for both)
+  std::optional<double> speed;
+  std::optional<double> half_width;  ///< bubble_on_film: half side of the wire square (default 1.5)
   std::filesystem::path file;    ///< mesh file, absolute (resolved against the scene file)
   std::filesystem::path labels;  ///< OBJ label file, absolute, or empty
 };
@@ -52,11 +65,18 @@ struct ConstraintSpec {
 };
 
 /// A scripted event, applied to the state reached after `at_step` steps, before the next step.
+/// An event whose region has died (burst, merged away) by then is skipped with a log line.
 struct EventSpec {
-  enum class Kind : std::uint8_t { SetVolume, Burst };
+  /// SetVolume changes `region`'s target; Burst bursts `region`; BurstRandom bursts `count`
+  /// live closed regions that touch an open region, drawn one after another (each among the
+  /// candidates left, sorted by label) by std::mt19937_64 seeded with `seed` mixed with
+  /// `at_step`, so the same scene always bursts the same bubbles.
+  enum class Kind : std::uint8_t { SetVolume, Burst, BurstRandom };
   std::int64_t at_step = 0;
   Kind kind = Kind::SetVolume;
-  Label region = 0;
+  Label region = 0;  ///< unused by BurstRandom
+  std::uint64_t seed = 1;  ///< BurstRandom
+  int count = 1;           ///< BurstRandom: bubbles to burst at this step
   std::optional<double> scale;   ///< new target = scale × the target when the event fires
   std::optional<double> volume;  ///< new target, absolute
   /// The target ramps linearly from its value when the event fires to the new value over this
@@ -144,6 +164,17 @@ struct BuiltScene {
 /// no face uses, a closed region of non-positive volume (inverted), a target on an open region,
 /// and an event naming a region that is not a closed region of the mesh.
 BuiltScene build_scene(const Scene& scene);
+
+/// The live closed regions that share a film with an open region (the bubbles that can burst),
+/// ascending.
+std::vector<Label> burstable_regions(const FoamMesh& mesh);
+
+/// Carries out an EventSpec::Kind::BurstRandom event firing at `step`: bursts up to `count`
+/// regions one after another (burst_region()), each drawn among the burstable_regions() of the
+/// mesh left by the previous bursts, by a std::mt19937_64 seeded from `seed` and `step` (the same
+/// bubbles on every platform). Returns the labels burst, in order; fewer than `count` when no
+/// bubble can burst any more.
+std::vector<Label> burst_random_regions(FoamMesh& mesh, std::uint64_t seed, std::int64_t step, int count);
 
 /// `file[:line]: message` for a TopologyError raised by validating a mesh built from `data`.
 std::string describe_topology_error(const MeshData& data, const TopologyError& e);

@@ -5,6 +5,7 @@
 
 #include <cstdint>
 #include <string>
+#include <vector>
 
 #include "plateau/types.hpp"
 
@@ -42,6 +43,17 @@ struct TrackerSettings {
   bool topology_changes = true;
   bool t1 = true;
   double merge_distance = 0;  ///< 0 = 0.1 L
+  /// Contact patches welded at once: vertices closer than this to the other sheet (0 = 2.5 × the
+  /// merge distance).
+  double patch_distance = 0;
+  /// A film's neck is cut when it has thinned to a waist of three edges shorter than this in
+  /// total (0 = 1.5 L).
+  double pinch_length = 0;
+  /// Distance between the two copies of a popped (T1) vertex (0 = 0.2 L).
+  double t1_distance = 0;
+  /// Borders between two junction vertices shorter than this may collapse into a vertex that a T1
+  /// then pops (0 = 0.1 L, below the pop distance so pops and collapses do not alternate).
+  double t1_collapse = 0;
 };
 
 struct TrackerReport {
@@ -55,14 +67,16 @@ struct TrackerReport {
   std::int64_t bursts = 0;
   std::int64_t t1 = 0;
   double ms = 0;
+  /// One line per topology change (merge, pinch, T1, separation, split) or refusal of one.
+  std::vector<std::string> events;
   TrackerReport& operator+=(const TrackerReport& o);
 };
 
 /// Mean length of the mesh's edges.
 double mean_edge_length(const FoamMesh& mesh);
 
-/// Fills in defaults that depend on the mesh (edge_length 0 → mean edge length; merge
-/// distance 0 → 0.1 L). Call once at the start of a run and keep the result (checkpoints store it).
+/// Fills in defaults that depend on the mesh (edge_length 0 → mean edge length, then every
+/// distance left at 0 to its documented multiple of L). Call once at the start of a run and keep the result (checkpoints store it).
 TrackerSettings resolve_tracker_settings(const TrackerSettings& s, const FoamMesh& mesh);
 
 /// One tracker pass: split, collapse, flip, smooth (each refusing degenerate, inverted or crossing

@@ -13,6 +13,7 @@
 #include "plateau/error.hpp"
 #include "plateau/geometry.hpp"
 #include "plateau/mesh.hpp"
+#include "plateau/tracker.hpp"
 
 namespace plateau {
 
@@ -107,8 +108,13 @@ StepReport flow_step(FoamMesh& mesh, const FlowSettings& s, const std::function<
     }
     double worst = 0;  // largest (travel in dt) / (allowed travel)
     for (Index v = 0; v < nv; ++v) {
-      if (!mesh.alive(VertexId(v)) || mesh.constrained(VertexId(v)) || !(mass[v] > 0)) continue;
-      const Vec3 u = mesh.velocity(VertexId(v)) + s.dt * (-beta_of(s) * grad[v] / mass[v] + s.gravity);
+      if (!mesh.alive(VertexId(v))) continue;
+      // Scripted motion counts too: it is sub-stepped rather than left to break the bound.
+      Vec3 u = mesh.velocity(VertexId(v));
+      if (!mesh.constrained(VertexId(v))) {
+        if (!(mass[v] > 0)) continue;
+        u += s.dt * (-beta_of(s) * grad[v] / mass[v] + s.gravity);
+      }
       worst = std::max(worst, u.norm() * s.dt / (s.max_travel * shortest[v]));
     }
     const int na = static_cast<int>(std::ceil(worst));
@@ -127,6 +133,8 @@ StepReport flow_step(FoamMesh& mesh, const FlowSettings& s, const std::function<
   const double h = s.dt / n;
   const double beta = 2.0 * s.surface_tension;
   const double damp = std::pow(s.damping, 1.0 / n);
+  const double delta = s.clearance > 0 ? s.clearance : 1e-3 * mean_edge_length(mesh);
+  std::vector<Vec3> before;
   rep.timings.other += ms_since(t_start);
   for (int sub = 0; sub < n; ++sub) {
     auto t0 = Clock::now();
@@ -139,6 +147,7 @@ StepReport flow_step(FoamMesh& mesh, const FlowSettings& s, const std::function<
     const Index nv = mesh.vertex_slots();
     auto pos = mesh.positions();
     auto vel = mesh.velocities();
+    if (s.limiter || s.exact_check) before.assign(pos.begin(), pos.end());
     tbb::parallel_for(tbb::blocked_range<Index>(0, nv, 2048), [&](const tbb::blocked_range<Index>& r) {
       for (Index v = r.begin(); v < r.end(); ++v) {
         if (!mesh.alive(VertexId(v))) continue;
@@ -154,6 +163,14 @@ StepReport flow_step(FoamMesh& mesh, const FlowSettings& s, const std::function<
       rep.max_volume_error = correct_volumes(mesh, s, h);
       rep.timings.volume_correction += ms_since(t0);
     }
+    t0 = Clock::now();
+    if (s.limiter) {
+      const LimiterReport lr = limit_displacements(mesh, before, delta, h);
+      rep.limited += lr.limited;
+      rep.unresolved += lr.unresolved;
+    }
+    if (s.exact_check) rep.frozen += freeze_crossings(mesh, before);
+    rep.timings.limiter += ms_since(t0);
     t0 = Clock::now();
     if (damp != 1.0) {
       for (Index v = 0; v < nv; ++v) {

@@ -1,5 +1,7 @@
 #include "geometry/spatial_grid.hpp"
 
+#include <tbb/blocked_range.h>
+#include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_sort.h>
 
@@ -127,6 +129,41 @@ std::uint64_t BoxGrid::key(std::int64_t i, std::int64_t j, std::int64_t k) const
 bool BoxGrid::owns_pair(std::size_t c, const Box& a, const Box& b) const {
   const Vec3 corner = a.lo.cwiseMax(b.lo);
   return key(coord(corner.x(), 0), coord(corner.y(), 1), coord(corner.z(), 2)) == cell_keys_[c];
+}
+
+std::vector<std::pair<Index, Index>> overlapping_pairs(std::span<const Box> boxes) {
+  using Pair = std::pair<Index, Index>;
+  const BoxGrid grid(boxes);
+  tbb::enumerable_thread_specific<std::vector<Pair>> local;
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, grid.cell_count(), 16),
+                    [&](const tbb::blocked_range<std::size_t>& r) {
+                      auto& out = local.local();
+                      for (std::size_t c = r.begin(); c != r.end(); ++c) {
+                        const auto items = grid.cell(c);
+                        for (std::size_t s = 0; s < items.size(); ++s) {
+                          for (std::size_t t = s + 1; t < items.size(); ++t) {
+                            const Box& bs = boxes[items[s]];
+                            const Box& bt = boxes[items[t]];
+                            if (boxes_overlap(bs, bt) && grid.owns_pair(c, bs, bt)) {
+                              out.emplace_back(std::min(items[s], items[t]), std::max(items[s], items[t]));
+                            }
+                          }
+                        }
+                      }
+                    });
+  std::vector<Pair> result;
+  for (const auto& part : local) result.insert(result.end(), part.begin(), part.end());
+  // Boxes too large for the grid meet every other box directly.
+  for (const Index i : grid.large()) {
+    for (std::size_t j = 0; j < boxes.size(); ++j) {
+      const auto jj = static_cast<Index>(j);
+      if (jj == i || (grid.is_large(jj) && jj < i)) continue;
+      if (boxes_overlap(boxes[i], boxes[j])) result.emplace_back(std::min(i, jj), std::max(i, jj));
+    }
+  }
+  tbb::parallel_sort(result.begin(), result.end());
+  result.erase(std::unique(result.begin(), result.end()), result.end());
+  return result;
 }
 
 }  // namespace plateau::spatial

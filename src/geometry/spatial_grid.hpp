@@ -4,6 +4,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <span>
+#include <utility>
 #include <vector>
 
 #include "plateau/types.hpp"
@@ -61,5 +62,9 @@ class BoxGrid {
   std::vector<Index> large_;
   std::vector<std::uint8_t> large_flag_;
 };
+
+/// Every pair (i, j), i < j, of overlapping boxes, each once, sorted ascending (parallel, and
+/// deterministic: the result does not depend on the thread count).
+std::vector<std::pair<Index, Index>> overlapping_pairs(std::span<const Box> boxes);
 
 }  // namespace plateau::spatial

@@ -133,13 +133,34 @@ void Driver::fire_events() {
     if (e.at_step != st_.step) continue;
     const std::string where =
         "events." + std::to_string(i) + " at step " + std::to_string(st_.step);
+    if (e.kind == EventSpec::Kind::BurstRandom) {
+      const std::vector<Label> burst = burst_random_regions(mesh, e.seed, st_.step, e.count);
+      st_.tracker_totals.bursts += static_cast<std::int64_t>(burst.size());
+      std::string names;
+      for (Label l : burst) names += (names.empty() ? "" : ", ") + std::to_string(l);
+      if (burst.empty()) {
+        log(where + ": burst_random: no closed region touches an open region; event skipped");
+      } else {
+        log(where + ": burst_random burst region" + (burst.size() > 1 ? "s " : " ") + names +
+            (static_cast<int>(burst.size()) < e.count ? " (no other region could burst)" : ""));
+      }
+      continue;
+    }
     if (!regions.contains(e.region) || !regions.is_closed(e.region)) {
       log(where + ": region " + std::to_string(e.region) +
           " is no longer a closed region; event skipped");
       continue;
     }
     if (e.kind == EventSpec::Kind::Burst) {
+      const std::vector<Label> can = burstable_regions(mesh);
+      if (!std::binary_search(can.begin(), can.end(), e.region)) {
+        log(where + ": region " + std::to_string(e.region) +
+            " touches no open region, so it cannot burst; event skipped");
+        continue;
+      }
       burst_region(mesh, e.region);
+      ++st_.tracker_totals.bursts;
+      log(where + ": burst region " + std::to_string(e.region));
       continue;
     }
     // A new ramp replaces any ramp of the same region still in progress.
@@ -301,6 +322,7 @@ RunResult Driver::go(bool fresh) {
     ++st_.step;
     st_.time = static_cast<double>(st_.step) * dt;
     st_.tracker_totals += tr;
+    for (const std::string& line : tr.events) log("step " + std::to_string(st_.step) + ": " + line);
     st_.substeps_total += fr.substeps;
     row_substeps_ += fr.substeps;
     if (fr.substeps > 1) {
@@ -333,6 +355,8 @@ RunResult Driver::go(bool fresh) {
       p.elapsed_s = ms_between(start_, Clock::now()) / 1000.0;
       p.frame = frame;
       p.row = frame ? &last_row_ : nullptr;
+      p.timings = {fr.timings.area_gradient, fr.timings.volume_correction, tr.ms,
+                   timings_.other.back(), step_ms};
       opt_.progress(p);
     }
     if (stopping) {
@@ -422,6 +446,7 @@ RunResult run(const Scene& scene_in, const RunOptions& opt) {
   if (opt.check) {
     scene.check.validate_every_step = true;
     scene.check.intersections = true;
+    scene.flow.exact_check = true;
   }
   state.scene_json = scene_to_json(scene).dump();
   Driver driver(std::move(scene), opt, std::move(state), out, total);

@@ -8,6 +8,7 @@
 #include <cmath>
 #include <fstream>
 #include <limits>
+#include <random>
 #include <set>
 #include <sstream>
 
@@ -37,7 +38,10 @@ const std::vector<std::string> kFlowKeys = {"dt",
                                             "junction_rule",
                                             "cfl_safety",
                                             "max_travel",
-                                            "adaptive_substeps"};
+                                            "adaptive_substeps",
+                                            "limiter",
+                                            "clearance",
+                                            "exact_check"};
 const std::vector<std::string> kTrackerKeys = {"enabled",
                                                "edge_length",
                                                "min_edge_ratio",
@@ -56,9 +60,15 @@ const std::vector<std::string> kTrackerKeys = {"enabled",
                                                "check_clearance",
                                                "topology_changes",
                                                "t1",
-                                               "merge_distance"};
+                                               "merge_distance",
+                                               "patch_distance",
+                                               "pinch_length",
+                                               "t1_distance",
+                                               "t1_collapse"};
 const std::vector<std::string> kGenerators = {"cube_bubble", "double_bubble", "catenoid",
-                                              "cube_frame", "twisted_wire"};
+                                              "cube_frame",  "twisted_wire",  "lattice",
+                                              "six_bubbles", "foam",          "two_bubbles",
+                                              "bubble_on_film"};
 /// Top-level keys whose value is an object that --set may create when missing.
 const std::vector<std::string> kSections = {"mesh",  "flow",     "tracker", "output",
                                             "check", "analytic", "targets", "render"};
@@ -230,8 +240,13 @@ void parse_mesh(const Parser& p, const json& m, const fs::path& base_dir, MeshSp
     p.fail("mesh.generator",
            "unknown generator '" + out.generator + "'; known generators: " + join(kGenerators));
   }
+  const std::string& gen = out.generator;
   std::vector<std::string> known = {"generator", "resolution"};
-  if (out.generator == "cube_bubble" || out.generator == "double_bubble") known.push_back("volume");
+  if (gen != "catenoid" && gen != "cube_frame" && gen != "twisted_wire") known.push_back("volume");
+  if (gen == "lattice" || gen == "foam") known.push_back("cells");
+  if (gen == "foam") known.push_back("seed");
+  if (gen == "two_bubbles" || gen == "bubble_on_film") known.insert(known.end(), {"gap", "speed"});
+  if (gen == "bubble_on_film") known.push_back("half_width");
   if (out.generator == "catenoid") {
     known.push_back("a");
     known.push_back("b");
@@ -241,10 +256,19 @@ void parse_mesh(const Parser& p, const json& m, const fs::path& base_dir, MeshSp
   p.check_keys(m, "mesh", known);
   const bool catenoid = out.generator == "catenoid";
   out.resolution = catenoid ? 32 : 8;
+  // Defaults of the topology-change scenes: the paper's sizes (lattice, six bubbles).
+  if (gen == "lattice" || gen == "foam") out.resolution = 4;
+  if (gen == "six_bubbles") out.resolution = 12;
+  if (gen == "two_bubbles" || gen == "bubble_on_film") out.resolution = 10;
   if (m.contains("resolution"))
     out.resolution = p.small_int(m["resolution"], "mesh.resolution", catenoid ? 3 : 1);
   if (out.resolution > 100000)
     p.fail("mesh.resolution", "must be at most 100000, got " + std::to_string(out.resolution));
+  if (gen == "six_bubbles" && out.resolution % 2 != 0) {
+    p.fail("mesh.resolution",
+           "must be even for six_bubbles (each bubble face is 2 x 2 cell faces), got " +
+               std::to_string(out.resolution));
+  }
   if (m.contains("volume")) out.volume = p.above(m["volume"], "mesh.volume", 0);
   if (m.contains("a")) out.a = p.above(m["a"], "mesh.a", 0);
   if (m.contains("b")) out.b = p.above(m["b"], "mesh.b", 0);
@@ -256,6 +280,15 @@ void parse_mesh(const Parser& p, const json& m, const fs::path& base_dir, MeshSp
   if (m.contains("radius")) out.radius = p.above(m["radius"], "mesh.radius", 0);
   if (m.contains("amplitude")) out.amplitude = p.number(m["amplitude"], "mesh.amplitude");
   if (m.contains("twist")) out.twist = p.small_int(m["twist"], "mesh.twist", 1);
+  if (m.contains("cells")) {
+    out.cells = p.small_int(m["cells"], "mesh.cells", 1);
+    if (*out.cells > 40) p.fail("mesh.cells", "must be at most 40, got " + std::to_string(*out.cells));
+  }
+  if (m.contains("seed"))
+    out.seed = static_cast<std::uint64_t>(p.integer(m["seed"], "mesh.seed", 0));
+  if (m.contains("gap")) out.gap = p.above(m["gap"], "mesh.gap", 0);
+  if (m.contains("speed")) out.speed = p.finite(m["speed"], "mesh.speed");
+  if (m.contains("half_width")) out.half_width = p.above(m["half_width"], "mesh.half_width", 0);
 }
 
 void parse_flow(const Parser& p, const json& f, FlowSettings& s) {
@@ -290,6 +323,9 @@ void parse_flow(const Parser& p, const json& f, FlowSettings& s) {
     s.max_travel = p.in_range(f["max_travel"], "flow.max_travel", 0, 10, true);
   if (f.contains("adaptive_substeps"))
     s.adaptive_substeps = p.boolean(f["adaptive_substeps"], "flow.adaptive_substeps");
+  if (f.contains("limiter")) s.limiter = p.boolean(f["limiter"], "flow.limiter");
+  if (f.contains("clearance")) s.clearance = p.in_range(f["clearance"], "flow.clearance", 0, 1e6, false);
+  if (f.contains("exact_check")) s.exact_check = p.boolean(f["exact_check"], "flow.exact_check");
 }
 
 void parse_tracker(const Parser& p, const json& t, TrackerSettings& s) {
@@ -335,6 +371,12 @@ void parse_tracker(const Parser& p, const json& t, TrackerSettings& s) {
         p.in_range(t["smoothing_angle_deg"], "tracker.smoothing_angle_deg", 0, 60, false);
   if (t.contains("merge_distance"))
     s.merge_distance = p.in_range(t["merge_distance"], "tracker.merge_distance", 0, 1e6, false);
+  for (const auto& [key, field] : {std::pair<const char*, double*>{"patch_distance", &s.patch_distance},
+                                   {"pinch_length", &s.pinch_length},
+                                   {"t1_distance", &s.t1_distance},
+                                   {"t1_collapse", &s.t1_collapse}}) {
+    if (t.contains(key)) *field = p.in_range(t[key], std::string("tracker.") + key, 0, 1e6, false);
+  }
 }
 
 ConstraintSpec parse_constraint(const Parser& p, const json& c, const std::string& path) {
@@ -384,17 +426,29 @@ ConstraintSpec parse_constraint(const Parser& p, const json& c, const std::strin
 }
 
 EventSpec parse_event(const Parser& p, const json& e, const std::string& path) {
-  p.check_keys(e, path, {"at_step", "set_volume", "burst_region"});
+  p.check_keys(e, path, {"at_step", "set_volume", "burst_region", "burst_random"});
   EventSpec out;
   if (!e.contains("at_step"))
     p.fail(child(path, "at_step"), "missing; every event needs the step it happens at");
   out.at_step = p.integer(e["at_step"], child(path, "at_step"), 0);
   const bool sv = e.contains("set_volume");
   const bool br = e.contains("burst_region");
-  if (sv == br) p.fail(path, "expected exactly one of \"set_volume\" or \"burst_region\"");
+  const bool rnd = e.contains("burst_random");
+  if (static_cast<int>(sv) + static_cast<int>(br) + static_cast<int>(rnd) != 1)
+    p.fail(path, "expected exactly one of \"set_volume\", \"burst_region\" or \"burst_random\"");
   if (br) {
     out.kind = EventSpec::Kind::Burst;
     out.region = p.label(e["burst_region"], child(path, "burst_region"));
+    return out;
+  }
+  if (rnd) {
+    out.kind = EventSpec::Kind::BurstRandom;
+    const json& r = e["burst_random"];
+    const std::string rp = child(path, "burst_random");
+    p.check_keys(r, rp, {"seed", "count"});
+    if (r.contains("seed"))
+      out.seed = static_cast<std::uint64_t>(p.integer(r["seed"], child(rp, "seed"), 0));
+    if (r.contains("count")) out.count = p.small_int(r["count"], child(rp, "count"), 1);
     return out;
   }
   out.kind = EventSpec::Kind::SetVolume;
@@ -689,6 +743,11 @@ json scene_to_json(const Scene& s) {
     if (s.mesh.radius) m["radius"] = *s.mesh.radius;
     if (s.mesh.amplitude) m["amplitude"] = *s.mesh.amplitude;
     if (s.mesh.twist) m["twist"] = *s.mesh.twist;
+    if (s.mesh.cells) m["cells"] = *s.mesh.cells;
+    if (s.mesh.seed) m["seed"] = *s.mesh.seed;
+    if (s.mesh.gap) m["gap"] = *s.mesh.gap;
+    if (s.mesh.speed) m["speed"] = *s.mesh.speed;
+    if (s.mesh.half_width) m["half_width"] = *s.mesh.half_width;
   }
   j["mesh"] = m;
   if (s.open_regions) j["open_regions"] = *s.open_regions;
@@ -706,7 +765,10 @@ json scene_to_json(const Scene& s) {
                {"junction_rule", junction_rule_name(f.junction_rule)},
                {"cfl_safety", f.cfl_safety},
                {"max_travel", f.max_travel},
-               {"adaptive_substeps", f.adaptive_substeps}};
+               {"adaptive_substeps", f.adaptive_substeps},
+               {"limiter", f.limiter},
+               {"clearance", f.clearance},
+               {"exact_check", f.exact_check}};
   const TrackerSettings& tr = s.tracker;
   j["tracker"] = {{"enabled", tr.enabled},
                   {"edge_length", tr.edge_length},
@@ -726,7 +788,11 @@ json scene_to_json(const Scene& s) {
                   {"check_clearance", tr.check_clearance},
                   {"topology_changes", tr.topology_changes},
                   {"t1", tr.t1},
-                  {"merge_distance", tr.merge_distance}};
+                  {"merge_distance", tr.merge_distance},
+                  {"patch_distance", tr.patch_distance},
+                  {"pinch_length", tr.pinch_length},
+                  {"t1_distance", tr.t1_distance},
+                  {"t1_collapse", tr.t1_collapse}};
   json cs = json::array();
   auto v3 = [](const Vec3& v) { return json::array({v.x(), v.y(), v.z()}); };
   for (const ConstraintSpec& c : s.constraints) {
@@ -750,6 +816,8 @@ json scene_to_json(const Scene& s) {
     o["at_step"] = e.at_step;
     if (e.kind == EventSpec::Kind::Burst) {
       o["burst_region"] = e.region;
+    } else if (e.kind == EventSpec::Kind::BurstRandom) {
+      o["burst_random"] = {{"seed", e.seed}, {"count", e.count}};
     } else {
       json sv;
       sv["region"] = e.region;
@@ -772,6 +840,38 @@ json scene_to_json(const Scene& s) {
   if (s.analytic_area) j["analytic"] = {{"total_area", *s.analytic_area}};
   j["render"] = s.render;
   return j;
+}
+
+std::vector<Label> burstable_regions(const FoamMesh& mesh) {
+  const RegionTable& regions = mesh.regions();
+  auto closed = [&](Label l) { return regions.contains(l) && regions.is_closed(l); };
+  auto open = [&](Label l) { return regions.contains(l) && regions.is_open(l); };
+  std::set<Label> out;
+  for (FaceId f : mesh.faces()) {
+    const FaceLabels l = mesh.labels(f);
+    if (closed(l.front) && open(l.back)) out.insert(l.front);
+    if (closed(l.back) && open(l.front)) out.insert(l.back);
+  }
+  return {out.begin(), out.end()};
+}
+
+std::vector<Label> burst_random_regions(FoamMesh& mesh, std::uint64_t seed, std::int64_t step,
+                                        int count) {
+  // seed_seq's mixing is fixed by the standard, and the raw 64-bit draws are reduced by modulo
+  // (the standard distributions differ between libraries), so the choice is portable.
+  const auto st = static_cast<std::uint64_t>(step);
+  std::seed_seq seq{static_cast<std::uint32_t>(seed), static_cast<std::uint32_t>(seed >> 32),
+                    static_cast<std::uint32_t>(st), static_cast<std::uint32_t>(st >> 32)};
+  std::mt19937_64 rng(seq);
+  std::vector<Label> burst;
+  for (int i = 0; i < count; ++i) {
+    const std::vector<Label> candidates = burstable_regions(mesh);
+    if (candidates.empty()) break;
+    const Label pick = candidates[static_cast<std::size_t>(rng() % candidates.size())];
+    burst_region(mesh, pick);
+    burst.push_back(pick);
+  }
+  return burst;
 }
 
 std::string describe_topology_error(const MeshData& data, const TopologyError& e) {
@@ -804,17 +904,31 @@ BuiltScene build_scene(const Scene& s) {
     } else if (gen == "twisted_wire") {
       g = make_twisted_wire(s.mesh.resolution, s.mesh.radius.value_or(1.0), s.mesh.amplitude.value_or(0.3),
                             s.mesh.twist.value_or(2));
+    } else if (gen == "lattice") {
+      g = make_lattice(s.mesh.cells.value_or(5), s.mesh.resolution, s.mesh.volume.value_or(1.0));
+    } else if (gen == "six_bubbles") {
+      g = make_six_bubbles(s.mesh.resolution, s.mesh.volume.value_or(1.0));
+    } else if (gen == "foam") {
+      g = make_foam(s.mesh.cells.value_or(5), s.mesh.resolution, s.mesh.seed.value_or(1),
+                    s.mesh.volume.value_or(1.0));
+    } else if (gen == "two_bubbles") {
+      g = make_two_bubbles(s.mesh.resolution, s.mesh.volume.value_or(1.0), s.mesh.gap.value_or(0.6),
+                           s.mesh.speed.value_or(0.5));
+    } else if (gen == "bubble_on_film") {
+      g = make_bubble_on_film(s.mesh.resolution, s.mesh.volume.value_or(1.0), s.mesh.gap.value_or(0.3),
+                              s.mesh.speed.value_or(0.5), s.mesh.half_width.value_or(1.5));
     } else {
       throw InputError(origin + ": mesh.generator: unknown generator '" + gen +
                        "'; known generators: " + join(kGenerators));
     }
     mesh = std::move(g.mesh);
     open = g.open_regions;
-    // The generator's steady state assumes its own volumes: scripted volume changes void it.
-    const bool volumes_change = std::any_of(s.events.begin(), s.events.end(), [](const EventSpec& e) {
-      return e.kind == EventSpec::Kind::SetVolume;
+    // The generator's steady state assumes its own volumes, regions and wires: scripted events
+    // and moving wires void it.
+    const bool moving = std::any_of(s.constraints.begin(), s.constraints.end(), [](const ConstraintSpec& c) {
+      return !c.pinned && c.velocity != Vec3::Zero();
     });
-    if (!volumes_change) out.analytic_area = g.analytic_area;
+    if (s.events.empty() && !moving) out.analytic_area = g.analytic_area;
     data.source = "generator '" + gen + "'";
   } else {
     data = read_mesh(s.mesh.file, s.mesh.labels);
@@ -909,6 +1023,7 @@ BuiltScene build_scene(const Scene& s) {
 
   for (std::size_t i = 0; i < s.events.size(); ++i) {
     const EventSpec& e = s.events[i];
+    if (e.kind == EventSpec::Kind::BurstRandom) continue;  // draws among the bubbles alive then
     const std::string path =
         "events." + std::to_string(i) +
         (e.kind == EventSpec::Kind::Burst ? ".burst_region" : ".set_volume.region");

@@ -14,13 +14,6 @@ namespace {
 
 constexpr double kDeg = std::numbers::pi / 180.0;
 
-std::string apply(FoamMesh& mesh, const Rewrite& r, const RewriteRules& rules, FaceGrid* grid) {
-  std::string why = check_rewrite(mesh, r, rules, grid);
-  if (!why.empty()) return why;
-  commit_rewrite(mesh, r, grid);
-  return {};
-}
-
 /// Neighbours of v across wire-boundary edges (edges with a single face).
 std::vector<Index> boundary_neighbors(const FoamMesh& mesh, Index v) {
   std::vector<Index> out;
@@ -60,6 +53,13 @@ double angle_at(const Vec3& apex, const Vec3& p, const Vec3& q) {
 }
 
 }  // namespace
+
+std::string apply_rewrite(FoamMesh& mesh, const Rewrite& r, const RewriteRules& rules, FaceGrid* grid) {
+  std::string why = check_rewrite(mesh, r, rules, grid);
+  if (!why.empty()) return why;
+  commit_rewrite(mesh, r, grid);
+  return {};
+}
 
 VertexRank vertex_rank(const FoamMesh& mesh, Index v) {
   if (mesh.constrained(VertexId(v))) return VertexRank::Constrained;
@@ -105,10 +105,11 @@ std::string split_edge(FoamMesh& mesh, Index a, Index b, const RewriteRules& rul
     r.add_faces.push_back({replace(t, b, -1), mesh.labels(f), f.idx});
     r.add_faces.push_back({replace(t, a, -1), mesh.labels(f), f.idx});
   }
-  return apply(mesh, r, rules, grid);
+  return apply_rewrite(mesh, r, rules, grid);
 }
 
-std::string collapse_edge(FoamMesh& mesh, Index a, Index b, const RewriteRules& rules, FaceGrid* grid) {
+std::string collapse_edge(FoamMesh& mesh, Index a, Index b, const RewriteRules& rules, FaceGrid* grid,
+                          double t1_length) {
   const auto faces = mesh.edge_faces(VertexId(a), VertexId(b));
   if (faces.empty()) return "no such edge";
   const VertexRank ra = vertex_rank(mesh, a);
@@ -119,12 +120,18 @@ std::string collapse_edge(FoamMesh& mesh, Index a, Index b, const RewriteRules& 
   if (rb > ra) std::swap(keep, gone);
   const VertexRank rg = std::min(ra, rb);
   const bool on_border = faces.size() >= 3;
-  if (rg >= VertexRank::Triple && !on_border) return "would merge two junction curves";
-  if (ra == rb && ra == VertexRank::Quad) return "would merge two quad points";
-  // The regions meeting at the removed vertex must all meet at the kept one.
-  const auto regions_keep = vertex_regions(mesh, VertexId(keep));
-  for (Label l : vertex_regions(mesh, VertexId(gone))) {
-    if (!std::binary_search(regions_keep.begin(), regions_keep.end(), l)) return "would change the regions meeting at a vertex";
+  // Below the T1 length junctions may merge: the T1 pass then pops the merged vertex apart the way
+  // that lowers the area most (the pop distance is larger, so the two never undo each other).
+  const double len = (mesh.position(VertexId(a)) - mesh.position(VertexId(b))).norm();
+  const bool t1 = len < t1_length;
+  if (!t1) {
+    if (rg >= VertexRank::Triple && !on_border) return "would merge two junction curves";
+    if (ra == rb && ra == VertexRank::Quad) return "would merge two quad points";
+    // The regions meeting at the removed vertex must all meet at the kept one.
+    const auto regions_keep = vertex_regions(mesh, VertexId(keep));
+    for (Label l : vertex_regions(mesh, VertexId(gone))) {
+      if (!std::binary_search(regions_keep.begin(), regions_keep.end(), l)) return "would change the regions meeting at a vertex";
+    }
   }
   // Link condition: the common neighbours are exactly the apices of the edge's faces.
   std::vector<Index> apices;
@@ -161,7 +168,7 @@ std::string collapse_edge(FoamMesh& mesh, Index a, Index b, const RewriteRules& 
     r.add_faces.push_back({t, mesh.labels(FaceId(f)), f});
   }
   r.remove_vertices = {a, b};
-  return apply(mesh, r, rules, grid);
+  return apply_rewrite(mesh, r, rules, grid);
 }
 
 std::string flip_edge(FoamMesh& mesh, Index a, Index b, const RewriteRules& rules, FaceGrid* grid) {
@@ -190,7 +197,7 @@ std::string flip_edge(FoamMesh& mesh, Index a, Index b, const RewriteRules& rule
   r.remove_faces = {f1.idx, f2.idx};
   r.add_faces.push_back({{a, d, c}, mesh.labels(f1), f1.idx});
   r.add_faces.push_back({{d, b, c}, mesh.labels(f1), f1.idx});
-  return apply(mesh, r, rules, grid);
+  return apply_rewrite(mesh, r, rules, grid);
 }
 
 std::string smooth_vertex(FoamMesh& mesh, Index v, double weight, const RewriteRules& rules, FaceGrid* grid) {
@@ -223,7 +230,7 @@ std::string smooth_vertex(FoamMesh& mesh, Index v, double weight, const RewriteR
   if (!(d.squaredNorm() > 0)) return "already in place";
   Rewrite r;
   r.moves.push_back({v, x + d});
-  return apply(mesh, r, rules, grid);
+  return apply_rewrite(mesh, r, rules, grid);
 }
 
 }  // namespace plateau

@@ -23,11 +23,16 @@ RewriteRules rewrite_rules(const TrackerSettings& s);
 /// Returns the reason for refusal, or "" after committing.
 std::string split_edge(FoamMesh& mesh, Index a, Index b, const RewriteRules& rules, FaceGrid* grid);
 
-/// Collapse edge (a, b): the higher-ranked endpoint stays where it is (both free manifold: the
-/// midpoint). Refused between two junction vertices unless the edge lies on their border, between
-/// two constrained vertices, when the link condition fails, or when it would change the set of
+/// Checks `r` and commits it if allowed: "" after committing, else the reason it was refused.
+std::string apply_rewrite(FoamMesh& mesh, const Rewrite& r, const RewriteRules& rules, FaceGrid* grid);
+
+/// Collapse edge (a, b): the higher-ranked endpoint stays where it is (equal ranks: the
+/// midpoint). Refused between two constrained vertices, when the link condition fails, and, unless
+/// the edge is shorter than `t1_length` (a T1 collapse, absolute; 0 = never), between two junction
+/// vertices not on a common border, between two quad points, or when it would change the set of
 /// regions meeting at the kept vertex.
-std::string collapse_edge(FoamMesh& mesh, Index a, Index b, const RewriteRules& rules, FaceGrid* grid);
+std::string collapse_edge(FoamMesh& mesh, Index a, Index b, const RewriteRules& rules, FaceGrid* grid,
+                          double t1_length = 0);
 
 /// Flip a manifold edge whose two faces have the same labels, if that makes the pair Delaunay.
 std::string flip_edge(FoamMesh& mesh, Index a, Index b, const RewriteRules& rules, FaceGrid* grid);

@@ -94,9 +94,13 @@ std::string check_rewrite(const FoamMesh& mesh, const Rewrite& r, const RewriteR
     if (nf.v[0] == nf.v[1] || nf.v[1] == nf.v[2] || nf.v[0] == nf.v[2]) return "a new face repeats a vertex";
     changed.push_back({nf.v, nf.parent});
   }
-  for (const auto& [v, p] : r.moves) {
-    for (Index f : mesh.vertex_faces(VertexId(v))) {
-      if (!removed.count(f)) changed.push_back({mesh.tri(FaceId(f)), f});
+  {
+    // A face with several moved corners is checked once.
+    std::unordered_set<Index> seen;
+    for (const auto& [v, p] : r.moves) {
+      for (Index f : mesh.vertex_faces(VertexId(v))) {
+        if (!removed.count(f) && seen.insert(f).second) changed.push_back({mesh.tri(FaceId(f)), f});
+      }
     }
   }
   for (const Checked& c : changed) {

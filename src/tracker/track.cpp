@@ -10,6 +10,7 @@
 #include "plateau/geometry.hpp"
 #include "plateau/mesh.hpp"
 #include "plateau/tracker.hpp"
+#include "tracker/contact_ops.hpp"
 #include "tracker/face_grid.hpp"
 #include "tracker/remesh_ops.hpp"
 
@@ -41,6 +42,10 @@ TrackerSettings resolve_tracker_settings(const TrackerSettings& s, const FoamMes
   TrackerSettings r = s;
   if (!(r.edge_length > 0)) r.edge_length = mean_edge_length(mesh);
   if (!(r.merge_distance > 0)) r.merge_distance = 0.1 * r.edge_length;
+  if (!(r.patch_distance > 0)) r.patch_distance = 2.5 * r.merge_distance;
+  if (!(r.pinch_length > 0)) r.pinch_length = 1.5 * r.edge_length;
+  if (!(r.t1_distance > 0)) r.t1_distance = 0.2 * r.edge_length;
+  if (!(r.t1_collapse > 0)) r.t1_collapse = 0.1 * r.edge_length;
   return r;
 }
 
@@ -149,6 +154,13 @@ TrackerReport track(FoamMesh& mesh, const TrackerSettings& s) {
     return std::min(at(a), at(b));
   };
   FaceGrid grid(mesh, 2.0 * L);
+  if (s.topology_changes) {
+    MergeSettings ms;
+    ms.merge_distance = s.merge_distance;
+    ms.patch_distance = s.patch_distance;
+    const MergeReport mr = merge_sheets(mesh, ms, rules, &grid, &rep.events);
+    rep.merges += mr.merges;
+  }
   const double split_angle = s.split_angle_deg * std::numbers::pi / 180.0;
 
   // Splits: longest first (relative to the local target length).
@@ -187,6 +199,13 @@ TrackerReport track(FoamMesh& mesh, const TrackerSettings& s) {
       if (edge_len(mesh, c.a, c.b) >= s.min_edge_ratio * target) continue;
       count(collapse_edge(mesh, c.a, c.b, local(target), &grid), rep.collapses, rep.refused);
     }
+  }
+  if (s.topology_changes) {
+    PinchSettings ps;
+    ps.cut_length = s.pinch_length;
+    const int cut = pinch_necks(mesh, ps, rules, &grid, &rep.events).pinches;
+    rep.pinches += cut;
+    if (cut > 0) remove_loose_pieces(mesh, 10.0 * L * L, &rep.events);
   }
   // Flips towards Delaunay (a refusal here is the common "already fine" case: not counted).
   const std::vector<double> size = sizing_field(mesh, s);
