@@ -84,6 +84,10 @@ double catenoid_area(double a, double b);
 std::optional<double> catenoid_neck(double ring_radius, double b);
 /// Area of the standard double bubble of two equal volumes V: (27π/4)(8V/(9π))^{2/3}.
 double equal_double_bubble_area(double volume);
+/// Area of the standard double bubble enclosing volumes v1 and v2: three spherical caps meeting at
+/// 120° along a circle, the wall's curvature the difference of the outer ones'. Solved numerically
+/// (bisection on the radius ratio; relative accuracy about 1e-14). InputError unless both > 0.
+double standard_double_bubble_area(double v1, double v2);
 /// Area of the sphere of volume V: (36π V²)^{1/3}.
 double sphere_area(double volume);
 

@@ -87,7 +87,7 @@ struct StatsRow {
 /// Formats the rows of stats.csv for a run whose closed regions are `closed` at the start: the
 /// columns step, time, vertices, faces, total_area, max_volume_drift, triple_angle_rms_deg,
 /// quad_angle_rms_deg, kinetic_energy, step_ms, substeps, max_faces_per_edge, merges, pinches,
-/// bursts, t1, then volume_drift_<label> (signed relative drift; nan once the region is gone).
+/// bursts, t1, triple_junction_edges, then volume_drift_<label> (signed relative drift; nan once the region is gone).
 class StatsCsv {
  public:
   explicit StatsCsv(std::vector<Label> closed) : closed_(std::move(closed)) {}

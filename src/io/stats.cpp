@@ -165,7 +165,7 @@ std::string StatsCsv::header() const {
   std::string h =
       "step,time,vertices,faces,total_area,max_volume_drift,triple_angle_rms_deg,quad_angle_rms_"
       "deg,"
-      "kinetic_energy,step_ms,substeps,max_faces_per_edge,merges,pinches,bursts,t1";
+      "kinetic_energy,step_ms,substeps,max_faces_per_edge,merges,pinches,bursts,t1,triple_junction_edges";
   for (Label l : closed_) h += ",volume_drift_" + std::to_string(l);
   return h;
 }
@@ -192,6 +192,7 @@ std::string StatsCsv::row(const StatsRow& r) const {
   add(std::to_string(r.totals.pinches));
   add(std::to_string(r.totals.bursts));
   add(std::to_string(r.totals.t1));
+  add(std::to_string(m.junctions.triple_edges));
   for (Label l : closed_) {
     const auto it = m.drift.find(l);
     add(it == m.drift.end() ? std::string("nan") : format_double(it->second));

@@ -63,6 +63,58 @@ double equal_double_bubble_area(double volume) {
 
 double sphere_area(double volume) { return std::cbrt(36.0 * kPi * volume * volume); }
 
+namespace {
+
+/// Volumes and area of the standard double bubble whose outer caps have radii r1 <= r2: the
+/// spheres' centres are sqrt(r1² - r1 r2 + r2²) apart (outer films meet at 120°, so their normals
+/// at the triple circle make 60°), and the wall is the cap of radius r1 r2 / (r2 - r1) spanning
+/// the triple circle, bulging into the larger bubble.
+struct DoubleBubble {
+  double v1 = 0, v2 = 0, area = 0;
+};
+
+DoubleBubble double_bubble_of_radii(double r1, double r2) {
+  const auto cap_volume = [](double r, double h) { return kPi * h * h * (3 * r - h) / 3; };
+  const double d = std::sqrt(r1 * r1 - r1 * r2 + r2 * r2);
+  const double x1 = (d * d + r1 * r1 - r2 * r2) / (2 * d);  // centre 1 to the circle's plane
+  const double x2 = d - x1;
+  const double a2 = r1 * r1 - x1 * x1;  // squared radius of the triple circle
+  const double h1 = r1 - x1;
+  const double h2 = r2 - x2;
+  double wall_area = kPi * a2;
+  double lens = 0;
+  if (r2 - r1 > 1e-14 * r2) {
+    const double r3 = r1 * r2 / (r2 - r1);
+    const double h3 = a2 / (r3 + std::sqrt(r3 * r3 - a2));  // r3 - sqrt(r3² - a²), without cancellation
+    wall_area = 2 * kPi * r3 * h3;
+    lens = cap_volume(r3, h3);
+  }
+  DoubleBubble b;
+  b.v1 = 4 * kPi * r1 * r1 * r1 / 3 - cap_volume(r1, h1) + lens;
+  b.v2 = 4 * kPi * r2 * r2 * r2 / 3 - cap_volume(r2, h2) - lens;
+  b.area = 4 * kPi * r1 * r1 - 2 * kPi * r1 * h1 + 4 * kPi * r2 * r2 - 2 * kPi * r2 * h2 + wall_area;
+  return b;
+}
+
+}  // namespace
+
+double standard_double_bubble_area(double v1, double v2) {
+  if (!(v1 > 0) || !(v2 > 0)) throw InputError("standard double bubble: both volumes must be positive");
+  const double small = std::min(v1, v2);
+  const double large = std::max(v1, v2);
+  // The volume ratio grows monotonically with the radius ratio q = r1 / r2 in (0, 1]: bisect.
+  double lo = 1e-6, hi = 1.0;
+  for (int it = 0; it < 200; ++it) {
+    const double q = 0.5 * (lo + hi);
+    const DoubleBubble b = double_bubble_of_radii(q, 1.0);
+    if (b.v1 / b.v2 < small / large) lo = q;
+    else hi = q;
+  }
+  const DoubleBubble b = double_bubble_of_radii(0.5 * (lo + hi), 1.0);
+  const double scale = std::cbrt(large / b.v2);
+  return b.area * scale * scale;
+}
+
 FoamMesh make_cell_complex(int nx, int ny, int nz, const std::vector<Label>& cells, double cell_size,
                            int resolution) {
   if (resolution < 1) throw InputError("cell complex: resolution must be at least 1");

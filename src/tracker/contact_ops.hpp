@@ -46,8 +46,9 @@ struct PinchSettings {
   /// A waist is cut when its three edges add up to less than this (absolute; the tracker uses
   /// 1.5 L: three edges each below the collapse length that collapses could not remove).
   double cut_length = 0;
-  /// Fraction of the way from the waist's centre towards its side's neighbours that each tip moves.
-  double separation = 0.25;
+  /// Where each tip starts, as a fraction of the way from the waist's centre to the centre of its
+  /// side's ring of neighbours (1 = that centre: the tube end closes flat).
+  double separation = 1.0;
   /// Both sides of the waist must hold at least this many faces (else it is the link of a vertex,
   /// not a neck).
   std::size_t min_side_faces = 24;
@@ -62,7 +63,8 @@ struct PinchReport {
 /// vertices of one film that is not a triangle, whose perimeter is below the cut length and which
 /// separates the film into two large sides. The waist vertices are replaced on each side by one tip
 /// vertex (the faces of a side with one waist vertex fan around it; its faces on a waist edge
-/// vanish), and the tips move from the waist's centre towards their sides. Deterministic (vertex
+/// vanish); each tip starts at the centre of its side's ring of waist neighbours with their mean
+/// velocity. Deterministic (vertex
 /// order); refusals are logged.
 PinchReport pinch_necks(FoamMesh& mesh, const PinchSettings& s, const RewriteRules& rules, FaceGrid* grid,
                         std::vector<std::string>* log);

@@ -36,9 +36,17 @@ bool same_sheet(const FoamMesh& mesh, Index v, FaceLabels& pair) {
   return true;
 }
 
-bool is_loop_edge(const std::array<Index, 3>& loop, Index a, Index b) {
-  const auto in = [&](Index v) { return v == loop[0] || v == loop[1] || v == loop[2]; };
-  return a != b && in(a) && in(b);
+using Loop = std::vector<Index>;
+
+/// True if a-b is an edge of the loop (consecutive loop vertices).
+bool is_loop_edge(const Loop& loop, Index a, Index b) {
+  const std::size_t n = loop.size();
+  for (std::size_t k = 0; k < n; ++k) {
+    const Index p = loop[k];
+    const Index q = loop[(k + 1) % n];
+    if ((p == a && q == b) || (p == b && q == a)) return true;
+  }
+  return false;
 }
 
 struct Sides {
@@ -47,7 +55,7 @@ struct Sides {
 
 /// Splits the faces touching the loop into the two sides the loop separates (connected across
 /// every edge except the loop's own); false unless there are exactly two sides.
-bool loop_sides(const FoamMesh& mesh, const std::array<Index, 3>& loop, Sides& out) {
+bool loop_sides(const FoamMesh& mesh, const Loop& loop, Sides& out) {
   std::vector<Index> faces;
   for (Index v : loop) {
     for (Index f : mesh.vertex_faces(VertexId(v))) faces.push_back(f);
@@ -77,7 +85,7 @@ bool loop_sides(const FoamMesh& mesh, const std::array<Index, 3>& loop, Sides& o
 }
 
 /// Number of faces reachable from `start` without crossing the loop, stopping at `cap`.
-std::size_t side_size(const FoamMesh& mesh, const std::array<Index, 3>& loop, const std::vector<Index>& start,
+std::size_t side_size(const FoamMesh& mesh, const Loop& loop, const std::vector<Index>& start,
                       std::size_t cap) {
   std::set<Index> seen(start.begin(), start.end());
   std::vector<Index> stack(start.begin(), start.end());
@@ -97,22 +105,7 @@ std::size_t side_size(const FoamMesh& mesh, const std::array<Index, 3>& loop, co
   return seen.size();
 }
 
-Vec3 side_centroid(const FoamMesh& mesh, Index v, const std::vector<Index>& side, const std::array<Index, 3>& loop) {
-  Vec3 sum = Vec3::Zero();
-  int n = 0;
-  for (Index f : side) {
-    const Tri& t = mesh.tri(FaceId(f));
-    if (t[0] != v && t[1] != v && t[2] != v) continue;
-    for (Index u : t) {
-      if (u == loop[0] || u == loop[1] || u == loop[2]) continue;
-      sum += mesh.position(VertexId(u));
-      ++n;
-    }
-  }
-  return n > 0 ? Vec3(sum / n) : mesh.position(VertexId(v));
-}
-
-std::string cut_loop(FoamMesh& mesh, const std::array<Index, 3>& loop, const PinchSettings& s,
+std::string cut_loop(FoamMesh& mesh, const Loop& loop, const PinchSettings& s,
                      const RewriteRules& rules, FaceGrid* grid) {
   Sides sides;
   if (!loop_sides(mesh, loop, sides)) return kNotANeck;
@@ -123,21 +116,29 @@ std::string cut_loop(FoamMesh& mesh, const std::array<Index, 3>& loop, const Pin
   // Each side ends in one new tip vertex replacing the whole waist: its faces with one waist
   // vertex now fan around the tip, its three faces on a waist edge vanish.
   Rewrite r;
-  const auto is_loop = [&](Index v) { return v == loop[0] || v == loop[1] || v == loop[2]; };
-  const Vec3 centre = (mesh.position(VertexId(loop[0])) + mesh.position(VertexId(loop[1])) +
-                       mesh.position(VertexId(loop[2]))) / 3.0;
+  const auto is_loop = [&](Index v) { return std::find(loop.begin(), loop.end(), v) != loop.end(); };
+  Vec3 centre = Vec3::Zero();
+  for (Index v : loop) centre += mesh.position(VertexId(v));
+  centre /= static_cast<double>(loop.size());
   for (int side = 0; side < 2; ++side) {
     const std::vector<Index>& faces = side == 0 ? sides.up : sides.down;
-    Vec3 toward = Vec3::Zero();
-    int n = 0;
-    for (Index v : loop) {
-      toward += side_centroid(mesh, v, faces, loop);
-      ++n;
+    // The tip starts at the centre of the side's ring of neighbours of the waist, with their mean
+    // velocity: the end of the tube closes flat instead of as a needle (whose tiny mass would
+    // make the flow's step bound collapse).
+    std::vector<Index> ring;
+    for (Index f : faces) {
+      for (Index v : mesh.tri(FaceId(f))) {
+        if (!is_loop(v)) ring.push_back(v);
+      }
     }
-    toward /= n;
+    std::sort(ring.begin(), ring.end());
+    ring.erase(std::unique(ring.begin(), ring.end()), ring.end());
     Rewrite::NewVertex tip;
-    tip.weights = {{loop[0], 1.0 / 3}, {loop[1], 1.0 / 3}, {loop[2], 1.0 / 3}};
-    tip.position = centre + s.separation * (toward - centre);
+    for (Index v : ring) tip.weights.emplace_back(v, 1.0 / static_cast<double>(ring.size()));
+    Vec3 centroid = Vec3::Zero();
+    for (Index v : ring) centroid += mesh.position(VertexId(v));
+    centroid /= static_cast<double>(ring.size());
+    tip.position = centre + s.separation * (centroid - centre);
     r.new_vertices.push_back(tip);
     const Index id = -1 - side;
     for (Index f : faces) {
@@ -170,46 +171,53 @@ PinchReport pinch_necks(FoamMesh& mesh, const PinchSettings& s, const RewriteRul
     if (!mesh.alive(VertexId(a)) || mesh.constrained(VertexId(a))) continue;
     FaceLabels pair;
     if (!same_sheet(mesh, a, pair)) continue;
+    // Chordless cycles a-b-c (not a triangle) and a-b-c-d through a, of free vertices of the
+    // same film, shorter than the cut length: candidate waists.
+    const auto usable = [&](Index v) {
+      FaceLabels p;
+      return !mesh.constrained(VertexId(v)) && same_sheet(mesh, v, p) && p == pair;
+    };
+    const auto len = [&](Index u, Index v) { return (mesh.position(VertexId(u)) - mesh.position(VertexId(v))).norm(); };
+    const auto adjacent = [&](Index u, Index v) { return !mesh.edge_faces(VertexId(u), VertexId(v)).empty(); };
+    std::vector<Loop> loops;
     const std::vector<VertexId> na = mesh.vertex_neighbors(VertexId(a));
-    bool cut = false;
-    for (std::size_t i = 0; i < na.size() && !cut; ++i) {
-      const Index b = na[i].idx;
-      if (b <= a) continue;
-      const double ab = (mesh.position(VertexId(a)) - mesh.position(VertexId(b))).norm();
-      if (ab >= s.cut_length) continue;
-      const std::vector<VertexId> nb = mesh.vertex_neighbors(VertexId(b));
-      for (std::size_t j = 0; j < na.size() && !cut; ++j) {
-        const Index c = na[j].idx;
-        if (c <= b || !std::binary_search(nb.begin(), nb.end(), na[j])) continue;
-        // A 3-cycle that is not a triangle of the mesh.
-        bool is_face = false;
-        for (FaceId f : mesh.edge_faces(VertexId(a), VertexId(b))) {
-          const Tri& t = mesh.tri(f);
-          is_face = is_face || t[0] == c || t[1] == c || t[2] == c;
-        }
-        if (is_face) continue;
-        const double perimeter = ab + (mesh.position(VertexId(b)) - mesh.position(VertexId(c))).norm() +
-                                 (mesh.position(VertexId(c)) - mesh.position(VertexId(a))).norm();
-        if (perimeter >= s.cut_length) continue;
-        FaceLabels pb, pc;
-        if (mesh.constrained(VertexId(b)) || mesh.constrained(VertexId(c)) || !same_sheet(mesh, b, pb) ||
-            !same_sheet(mesh, c, pc) || !(pb == pair) || !(pc == pair)) {
+    for (VertexId bv : na) {
+      const Index b = bv.idx;
+      if (b <= a || len(a, b) >= s.cut_length || !usable(b)) continue;
+      for (VertexId cv : mesh.vertex_neighbors(bv)) {
+        const Index c = cv.idx;
+        if (c <= a || c == b || len(b, c) + len(a, b) >= s.cut_length || !usable(c)) continue;
+        if (adjacent(a, c)) {
+          bool is_face = false;
+          for (FaceId f : mesh.edge_faces(VertexId(a), VertexId(b))) {
+            const Tri& t = mesh.tri(f);
+            is_face = is_face || t[0] == c || t[1] == c || t[2] == c;
+          }
+          if (!is_face && b < c && len(a, b) + len(b, c) + len(c, a) < s.cut_length) loops.push_back({a, b, c});
           continue;
         }
-        const std::array<Index, 3> loop = {a, b, c};
-        const std::string why = cut_loop(mesh, loop, s, rules, grid);
-        if (why.empty()) {
-          ++rep.pinches;
-          cut = true;
-          if (log) {
-            std::ostringstream os;
-            os << "pinch: the film " << pair.front << "|" << pair.back << " cut at a neck of perimeter " << perimeter;
-            log->push_back(os.str());
-          }
-        } else if (why != kNotANeck) {
-          ++rep.refused;  // (not logged: a waist that cannot be cut yet is retried every step)
+        for (VertexId dv : mesh.vertex_neighbors(cv)) {
+          const Index d = dv.idx;
+          if (d <= a || d == b || !adjacent(d, a) || adjacent(d, b) || !usable(d) || b > d) continue;
+          if (len(a, b) + len(b, c) + len(c, d) + len(d, a) < s.cut_length) loops.push_back({a, b, c, d});
         }
       }
+    }
+    for (const Loop& loop : loops) {
+      double perimeter = 0;
+      for (std::size_t k = 0; k < loop.size(); ++k) perimeter += len(loop[k], loop[(k + 1) % loop.size()]);
+      const std::string why = cut_loop(mesh, loop, s, rules, grid);
+      if (why.empty()) {
+        ++rep.pinches;
+        if (log) {
+          std::ostringstream os;
+          os << "pinch: the film " << pair.front << "|" << pair.back << " cut at a neck of " << loop.size()
+             << " edges and perimeter " << perimeter;
+          log->push_back(os.str());
+        }
+        break;  // the waist's vertices are gone
+      }
+      if (why != kNotANeck) ++rep.refused;  // (not logged: a waist that cannot be cut yet is retried every step)
     }
   }
   return rep;

@@ -13,6 +13,7 @@
 #include "tracker/contact_ops.hpp"
 #include "tracker/face_grid.hpp"
 #include "tracker/remesh_ops.hpp"
+#include "tracker/topology_ops.hpp"
 
 namespace plateau {
 
@@ -182,7 +183,10 @@ TrackerReport track(FoamMesh& mesh, const TrackerSettings& s) {
       count(split_edge(mesh, c.a, c.b, local(size_at(size, c.a, c.b)), &grid), rep.splits, rep.refused);
     }
   }
-  // Collapses: shortest first (relative to the local target length).
+  // Collapses: shortest first (relative to the local target length). Below the T1 collapse length
+  // junction curves may merge; the T1 pass then pops the merged vertex apart.
+  const bool topology_t1 = s.topology_changes && s.t1;
+  const double t1_length = topology_t1 ? s.t1_collapse : 0.0;
   {
     const std::vector<double> size = sizing_field(mesh, s);
     const EdgeList edges = build_edges(mesh);
@@ -197,7 +201,7 @@ TrackerReport track(FoamMesh& mesh, const TrackerSettings& s) {
       if (!mesh.alive(VertexId(c.a)) || !mesh.alive(VertexId(c.b))) continue;
       const double target = size_at(size, c.a, c.b);
       if (edge_len(mesh, c.a, c.b) >= s.min_edge_ratio * target) continue;
-      count(collapse_edge(mesh, c.a, c.b, local(target), &grid), rep.collapses, rep.refused);
+      count(collapse_edge(mesh, c.a, c.b, local(target), &grid, t1_length), rep.collapses, rep.refused);
     }
   }
   if (s.topology_changes) {
@@ -206,6 +210,20 @@ TrackerReport track(FoamMesh& mesh, const TrackerSettings& s) {
     const int cut = pinch_necks(mesh, ps, rules, &grid, &rep.events).pinches;
     rep.pinches += cut;
     if (cut > 0) remove_loose_pieces(mesh, 10.0 * L * L, &rep.events);
+  }
+  if (topology_t1) {
+    PopOptions po;
+    po.pull_apart = s.t1_distance;
+    for (int pass = 0; pass < 10; ++pass) {
+      const int popped = pop_vertices(mesh, po, rules, &grid, &rep.events);
+      rep.t1 += popped;
+      if (popped == 0) break;
+    }
+  }
+  if (s.topology_changes && rep.merges + rep.pinches + rep.t1 > 0) {
+    // Junctions and components are re-derived after every topology change.
+    separate_singular_vertices(mesh, s.merge_distance, rules, &grid, &rep.events);
+    split_region_components(mesh, &rep.events);
   }
   // Flips towards Delaunay (a refusal here is the common "already fine" case: not counted).
   const std::vector<double> size = sizing_field(mesh, s);

@@ -289,7 +289,7 @@ TEST(CliRun, ShortRunWritesEveryOutput) {
   EXPECT_EQ(header,
             "step,time,vertices,faces,total_area,max_volume_drift,triple_angle_rms_deg,quad_angle_"
             "rms_deg,"
-            "kinetic_energy,step_ms,substeps,max_faces_per_edge,merges,pinches,bursts,t1,"
+            "kinetic_energy,step_ms,substeps,max_faces_per_edge,merges,pinches,bursts,t1,triple_junction_edges,"
             "volume_drift_1,volume_drift_2");
   const auto rows = read_csv(out / "stats.csv");
   ASSERT_EQ(rows.size(), 4u);

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include "plateau/generators.hpp"
 #include "temp_dir.hpp"
 
 #include <atomic>
@@ -433,3 +434,19 @@ TEST(Checkpoint, CorruptOrForeignFilesAreInputErrors) {
 
 }  // namespace
 }  // namespace plateau
+
+TEST(AnalyticAreas, StandardDoubleBubbleOfUnequalVolumes) {
+  using namespace plateau;
+  // Equal volumes: the closed formula.
+  EXPECT_NEAR(standard_double_bubble_area(1.0, 1.0), equal_double_bubble_area(1.0), 1e-12);
+  EXPECT_NEAR(standard_double_bubble_area(2.0612, 2.0612), 14.8024, 1e-4);
+  // Symmetric in its arguments, and areas scale as volume^(2/3).
+  EXPECT_NEAR(standard_double_bubble_area(0.5, 2.0), standard_double_bubble_area(2.0, 0.5), 1e-12);
+  EXPECT_NEAR(standard_double_bubble_area(4.0, 16.0), std::cbrt(64.0) * standard_double_bubble_area(0.5, 2.0), 1e-11);
+  // A vanishing second bubble leaves the sphere of the first.
+  EXPECT_NEAR(standard_double_bubble_area(1.0, 1e-9), sphere_area(1.0), 1e-4);
+  // Between one sphere of the total volume and two separate spheres.
+  const double a = standard_double_bubble_area(1.0, 3.0);
+  EXPECT_GT(a, sphere_area(4.0));
+  EXPECT_LT(a, sphere_area(1.0) + sphere_area(3.0));
+}

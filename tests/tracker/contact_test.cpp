@@ -119,9 +119,9 @@ TEST(Merge, SheetsFartherThanTheMergeDistanceStayApart) {
 namespace {
 
 /// An open tube along z (inside region 1, outside 0, both open): constrained hexagonal rings at
-/// z = ±1 of radius 1, hexagonal rings at z = ±0.5 of radius `mid`, and a waist of three vertices
-/// of radius `waist` at z = 0.
-FoamMesh tube(double mid, double waist) {
+/// z = ±1 of radius 1, hexagonal rings at z = ±0.5 of radius `mid`, and a waist of `waist_n`
+/// vertices of radius `waist` at z = 0.
+FoamMesh tube(double mid, double waist, int waist_n = 3) {
   FoamMesh m;
   std::vector<std::vector<Index>> rings;
   const auto ring = [&](int n, double r, double z, bool pinned, double phase) {
@@ -134,7 +134,7 @@ FoamMesh tube(double mid, double waist) {
   };
   ring(6, 1.0, -1, true, 0);
   ring(6, mid, -0.5, false, 0.5);
-  ring(3, waist, 0, false, 0);
+  ring(waist_n, waist, 0, false, 0);
   ring(6, mid, 0.5, false, 0.5);
   ring(6, 1.0, 1, true, 0);
   // Bands between consecutive rings, wound so the normal points out of the tube (into region 0).
@@ -222,6 +222,16 @@ TEST(Pinch, ThinWaistOfThreeEdgesIsCutIntoTwoFilmsEndingInTips) {
     for (Index v : t) z += m.position(VertexId(v)).z();
     EXPECT_GT(std::abs(z), 0.0);
   }
+}
+
+TEST(Pinch, WaistOfFourEdgesIsCutToo) {
+  FoamMesh m = tube(0.5, 0.05, 4);
+  const Index faces0 = m.num_faces();
+  EXPECT_EQ(pinch(m, 0.5).pinches, 1);  // perimeter 4·√2·0.05 ≈ 0.28
+  m.compact();
+  m.validate(kFull);
+  EXPECT_EQ(component_count(m), 2u);
+  EXPECT_EQ(m.num_faces(), faces0 - 8);
 }
 
 TEST(Pinch, WaistLongerThanTheCutLengthIsKept) {

@@ -1,0 +1,275 @@
+// T1 vertex pops. Where regions meet at a vertex without sharing a film there (a point contact:
+// four cells around a collapsed border, eight around a lattice corner, two bubbles touching), the
+// vertex is split into two copies pulled apart along the line between the two regions, and a
+// small new film fills the gap between the regions that come into contact.
+//
+// Why the construction is valid: each face at v goes to exactly one copy. Around an edge (v, n),
+// wherever the angular order passes from a face of one copy to a face of the other (a
+// "transition"), the wedge between them is left open on both new edges (n, copy_s) and
+// (n, copy_t). With exactly two transitions the faces of each copy form one arc, the two open
+// wedges are the two sides of the triangle (n, copy_s, copy_t), and that triangle closes both. Its
+// labels follow from closedness alone: the faces going to copy_s leave one region with unbalanced
+// orientation along n → copy_s, and the new triangle must cancel it. Because v is the midpoint of
+// the copies, every new triangle contains the segment through v, and the volume change of a region
+// is exactly the sum of the tetrahedra its moved faces sweep.
+//
+// Which pop: every pair of regions not adjacent at v, each along the centroid direction and a fixed
+// set of sampled directions (the side a free face goes to depends on it), ranked by the exact area
+// change; pops whose new edge would carry four or more films rank last.
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <numbers>
+#include <set>
+#include <span>
+#include <sstream>
+
+#include "plateau/edges.hpp"
+#include "plateau/geometry.hpp"
+#include "plateau/mesh.hpp"
+#include "tracker/face_grid.hpp"
+#include "tracker/topology_ops.hpp"
+
+namespace plateau {
+
+namespace {
+
+using RegionPair = std::pair<Label, Label>;
+
+/// Pops of one vertex handed to the (exact, costlier) rewrite check, best area drop first.
+constexpr std::size_t kMaxChecked = 8;
+
+RegionPair ordered(Label a, Label b) {
+  return a < b ? RegionPair{a, b} : RegionPair{b, a};
+}
+
+/// Pairs of regions separated by a face incident to v.
+std::set<RegionPair> adjacent_pairs(const FoamMesh& mesh, Index v) {
+  std::set<RegionPair> out;
+  for (Index f : mesh.vertex_faces(VertexId(v))) {
+    const FaceLabels l = mesh.labels(FaceId(f));
+    out.insert(ordered(l.front, l.back));
+  }
+  return out;
+}
+
+bool is_protected(const FoamMesh& mesh, Index v, const PopOptions& options) {
+  if (options.protect_attribute.empty()) return false;
+  const auto it = mesh.vertex_attributes().find(options.protect_attribute);
+  return it != mesh.vertex_attributes().end() && it->second[static_cast<std::size_t>(v)] > 0;
+}
+
+Vec3 centroid(const FoamMesh& mesh, Index f) {
+  const Tri& t = mesh.tri(FaceId(f));
+  return (mesh.position(VertexId(t[0])) + mesh.position(VertexId(t[1])) + mesh.position(VertexId(t[2]))) /
+         3.0;
+}
+
+struct Plan {
+  Rewrite rewrite;
+  Label s;
+  Label t;
+  double area_drop;
+  std::size_t rung_faces;  ///< faces on the new edge (copy_s, copy_t)
+};
+
+/// Unit direction from the area-weighted centroid of the faces at v bounding t to that of the faces
+/// bounding s (zero if there is none).
+Vec3 centroid_direction(const FoamMesh& mesh, std::span<const Index> faces, Label s, Label t) {
+  Vec3 cs = Vec3::Zero(), ct = Vec3::Zero();
+  double as = 0, at = 0;
+  for (Index f : faces) {
+    const FaceLabels l = mesh.labels(FaceId(f));
+    const double a = face_area(mesh, FaceId(f));
+    if (l.touches(s)) {
+      cs += a * centroid(mesh, f);
+      as += a;
+    } else if (l.touches(t)) {
+      ct += a * centroid(mesh, f);
+      at += a;
+    }
+  }
+  if (!(as > 0) || !(at > 0)) return Vec3::Zero();
+  const Vec3 d = cs / as - ct / at;
+  return d.norm() > 0 ? Vec3(d.normalized()) : Vec3::Zero();
+}
+
+/// `count` directions spread evenly over the unit sphere (a Fibonacci lattice): fixed, so the
+/// choice among them is deterministic.
+std::vector<Vec3> sphere_directions(int count) {
+  std::vector<Vec3> out;
+  const double golden = std::numbers::pi * (3.0 - std::sqrt(5.0));
+  for (int k = 0; k < count; ++k) {
+    const double z = 1.0 - (2.0 * k + 1.0) / count;
+    const double r = std::sqrt(std::max(0.0, 1.0 - z * z));
+    out.emplace_back(r * std::cos(golden * k), r * std::sin(golden * k), z);
+  }
+  return out;
+}
+
+/// The pop of v separating regions s and t along unit direction d (copy 0, carrying s, moves by
+/// +p/2 d), or the reason it cannot be built. `faces` are v's faces, ascending.
+std::string plan_pop(const FoamMesh& mesh, Index v, std::span<const Index> faces, Label s, Label t,
+                     const Vec3& d, double pull_apart, Plan& plan) {
+  const Vec3& x = mesh.position(VertexId(v));
+  // Copy 0 carries s, copy 1 carries t; other faces go to the side their centroid lies on.
+  std::map<Index, int> side;
+  for (Index f : faces) {
+    const FaceLabels l = mesh.labels(FaceId(f));
+    if (l.touches(s)) {
+      side[f] = 0;
+    } else if (l.touches(t)) {
+      side[f] = 1;
+    } else {
+      side[f] = (centroid(mesh, f) - x).dot(d) >= 0 ? 0 : 1;
+    }
+  }
+  Rewrite& r = plan.rewrite;
+  r = Rewrite{};
+  const std::array<Vec3, 2> copy{x + 0.5 * pull_apart * d, x - 0.5 * pull_apart * d};
+  for (const Vec3& p : copy) {
+    Rewrite::NewVertex nv;
+    nv.weights = {{v, 1.0}};
+    nv.position = p;
+    r.new_vertices.push_back(nv);
+  }
+  double before = 0, after = 0;
+  for (Index f : faces) {
+    Tri tri = mesh.tri(FaceId(f));
+    before += face_area(mesh, FaceId(f));
+    std::array<Vec3, 3> p;
+    for (int k = 0; k < 3; ++k) {
+      if (tri[k] == v) {
+        tri[k] = -1 - side[f];
+        p[k] = copy[side[f]];
+      } else {
+        p[k] = mesh.position(VertexId(tri[k]));
+      }
+    }
+    after += triangle_area(p[0], p[1], p[2]);
+    r.remove_faces.push_back(f);
+    r.add_faces.push_back({tri, mesh.labels(FaceId(f)), f});
+  }
+  for (VertexId n : mesh.vertex_neighbors(VertexId(v))) {
+    std::vector<Index> ef;
+    for (Index f : faces) {
+      const Tri& tri = mesh.tri(FaceId(f));
+      if (tri[0] == n.idx || tri[1] == n.idx || tri[2] == n.idx) ef.push_back(f);
+    }
+    const auto around = sort_faces_around_edge(mesh, v, n.idx, ef);
+    int transitions = 0;
+    for (std::size_t k = 0; k < around.size(); ++k) {
+      transitions += side[around[k].face] != side[around[(k + 1) % around.size()].face];
+    }
+    if (transitions == 0) continue;
+    if (transitions > 2) return "the faces of an edge would alternate between the copies";
+    // Orientation balance of the copy-0 faces along n → copy 0: the two open wedge regions.
+    std::map<Label, int> balance;
+    for (Index f : ef) {
+      if (side[f] != 0) continue;
+      const int o = edge_orientation(mesh.tri(FaceId(f)), n.idx, v);
+      balance[mesh.labels(FaceId(f)).back] += o;
+      balance[mesh.labels(FaceId(f)).front] -= o;
+    }
+    Label plus = -1, minus = -1;
+    int open = 0;
+    for (const auto& [label, b] : balance) {
+      if (b == 0) continue;
+      ++open;
+      if (b == 1) plus = label;
+      if (b == -1) minus = label;
+    }
+    if (open != 2 || plus < 0 || minus < 0) return "the split faces of an edge do not leave one wedge open";
+    // Triangle (n, copy 0, copy 1) uses n → copy 0 forwards: its back must be `minus`.
+    r.add_faces.push_back({{n.idx, -1, -2}, FaceLabels{plus, minus}, -1});
+    after += triangle_area(mesh.position(n), copy[0], copy[1]);
+  }
+  r.remove_vertices = {v};
+  plan.s = s;
+  plan.t = t;
+  plan.area_drop = before - after;
+  plan.rung_faces = r.add_faces.size() - faces.size();
+  if (!(plan.area_drop > 1e-12 * before)) return "would not lower the area";
+  return {};
+}
+
+}  // namespace
+
+bool pop_candidate(const FoamMesh& mesh, Index v) {
+  if (!mesh.alive(VertexId(v)) || mesh.constrained(VertexId(v))) return false;
+  const std::size_t n = vertex_regions(mesh, VertexId(v)).size();
+  return n >= 3 && adjacent_pairs(mesh, v).size() < n * (n - 1) / 2;
+}
+
+std::string pop_vertex(FoamMesh& mesh, Index v, const PopOptions& options, const RewriteRules& rules,
+                       FaceGrid* grid, PopInfo* info) {
+  if (!mesh.alive(VertexId(v))) return "no such vertex";
+  if (mesh.constrained(VertexId(v))) return "constrained";
+  if (is_protected(mesh, v, options)) return "protected";
+  if (!(options.pull_apart > 0)) return "no pull-apart distance";
+  const std::vector<Label> regions = vertex_regions(mesh, VertexId(v));
+  const std::set<RegionPair> adjacent = adjacent_pairs(mesh, v);
+  std::vector<Index> faces(mesh.vertex_faces(VertexId(v)).begin(), mesh.vertex_faces(VertexId(v)).end());
+  std::sort(faces.begin(), faces.end());
+  const std::vector<Vec3> sampled = sphere_directions(options.direction_samples);
+  std::vector<Plan> plans;
+  std::string why = "every region pair is adjacent at the vertex";
+  for (std::size_t i = 0; i < regions.size(); ++i) {
+    for (std::size_t j = i + 1; j < regions.size(); ++j) {
+      if (adjacent.count({regions[i], regions[j]})) continue;
+      // The centroid direction first, then the sampled ones (the first of equal drops wins).
+      std::vector<Vec3> dirs{centroid_direction(mesh, faces, regions[i], regions[j])};
+      if (!(dirs[0].norm() > 0)) dirs.clear();
+      dirs.insert(dirs.end(), sampled.begin(), sampled.end());
+      for (const Vec3& d : dirs) {
+        Plan p;
+        const std::string w = plan_pop(mesh, v, faces, regions[i], regions[j], d, options.pull_apart, p);
+        if (w.empty()) {
+          plans.push_back(std::move(p));
+        } else {
+          why = w;
+        }
+      }
+    }
+  }
+  // Pops whose new edge is a film or a Plateau border (at most three faces) first, since edges of
+  // four or more films are what pops are meant to remove; then the largest area drop; the pair and
+  // direction order break ties (stable sort). The new triangles are one pull-apart distance wide,
+  // so they are held to a smaller minimum area.
+  RewriteRules pop_rules = rules;
+  pop_rules.min_area *= options.min_area_factor;
+  std::stable_sort(plans.begin(), plans.end(), [](const Plan& a, const Plan& b) {
+    const bool pa = a.rung_faces <= 3, pb = b.rung_faces <= 3;
+    return pa != pb ? pa : a.area_drop > b.area_drop;
+  });
+  if (plans.size() > kMaxChecked) plans.resize(kMaxChecked);
+  for (const Plan& p : plans) {
+    why = check_rewrite(mesh, p.rewrite, pop_rules, grid);
+    if (!why.empty()) continue;
+    const RewriteResult res = commit_rewrite(mesh, p.rewrite, grid);
+    if (info) *info = PopInfo{p.s, p.t, res.new_vertices[0], res.new_vertices[1], p.area_drop};
+    return {};
+  }
+  return why;
+}
+
+int pop_vertices(FoamMesh& mesh, const PopOptions& options, const RewriteRules& rules, FaceGrid* grid,
+                 std::vector<std::string>* log) {
+  int pops = 0;
+  const Index n = mesh.vertex_slots();
+  for (Index v = 0; v < n; ++v) {
+    if (!pop_candidate(mesh, v) || is_protected(mesh, v, options)) continue;
+    PopInfo info;
+    if (!pop_vertex(mesh, v, options, rules, grid, &info).empty()) continue;
+    ++pops;
+    if (log) {
+      std::ostringstream os;
+      os << "T1: vertex " << v << " popped apart between regions " << info.s << " and " << info.t
+         << " (vertices " << info.copy_s << ", " << info.copy_t << "; area -" << info.area_drop << ")";
+      log->push_back(os.str());
+    }
+  }
+  return pops;
+}
+
+}  // namespace plateau

@@ -1,0 +1,110 @@
+// Topology changes of the tracker that need no contact between sheets: T1 vertex pops, the
+// separation of singular (hourglass) vertices and the split of a closed region into its
+// connected components. The first two are local rewrites committed through the checked primitive;
+// the component split only relabels faces and adds regions.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "plateau/rewrite.hpp"
+#include "plateau/types.hpp"
+
+namespace plateau {
+
+class FoamMesh;
+class FaceGrid;
+
+// ---- T1 vertex pop (t1.cpp) ------------------------------------------------------------
+
+struct PopOptions {
+  /// Distance p between the two copies of a popped vertex (absolute; the tracker uses 0.2 L).
+  /// Collapses that undo a pop must be allowed only well below it (see collapse_edge).
+  double pull_apart = 0;
+  /// Name of a vertex attribute: vertices where it is > 0 are never popped ("" = none). Rewrite
+  /// weights carry it to new vertices; the caller sets it on freshly welded vertices and counts it
+  /// down once per step.
+  std::string protect_attribute;
+  /// Pops are checked with the rules' minimum area times this factor: the triangles a pop adds
+  /// are only p wide, and next to a freshly collapsed border (short edges) they would otherwise
+  /// be refused, leaving four-film edges for several steps.
+  double min_area_factor = 0.25;
+  /// Besides the direction between the two regions' face centroids, pops along this many fixed
+  /// directions spread over the sphere are tried, and the one that lowers the area most is taken
+  /// (0 = the centroid direction only).
+  int direction_samples = 48;
+};
+
+/// What a committed pop did.
+struct PopInfo {
+  Label s = -1;  ///< the two regions that touched only at the vertex and were pulled apart
+  Label t = -1;
+  Index copy_s = -1;     ///< the copy carrying the faces of s (at v + (p/2)·d)
+  Index copy_t = -1;     ///< the copy carrying the faces of t (at v - (p/2)·d)
+  double area_drop = 0;  ///< area of the affected faces before minus after (> 0)
+};
+
+/// True if v is free (not constrained) and the regions meeting at v do not all touch each other
+/// there: two regions are adjacent at v when a face incident to v separates them. A stable quad
+/// point (four regions, pairwise adjacent) and every manifold or Plateau-border vertex are not
+/// candidates.
+bool pop_candidate(const FoamMesh& mesh, Index v);
+
+/// Pops v. For a pair (s, t) of regions not adjacent at v and a unit direction d, v becomes two
+/// vertices v ± (p/2)·d: the faces bounding s go to the first, those bounding t to the second, any
+/// other face to the side its centroid lies towards; each edge (v, n) whose faces are split
+/// between the copies gains the triangle (n, copy_s, copy_t), labelled with the regions of the two
+/// wedges where the split happens. Every non-adjacent pair is tried with d from the t faces'
+/// centroid to the s faces' (area-weighted) and with the sampled directions; candidates whose
+/// edges would alternate between the copies more than once, or which would not lower the area of
+/// the affected faces, are dropped, and the one lowering the area most that passes check_rewrite
+/// (at most 8 are checked) is committed. The copies take v's velocity and attributes. Returns ""
+/// after committing (and fills `info` if given), else the reason nothing was done. Constrained
+/// and protected vertices are refused. A region's volume changes by at most (p/6) × the area of
+/// its faces at v (each moved face sweeps a tetrahedron of height ≤ p/2; the new triangles
+/// contain the segment through v and add none).
+std::string pop_vertex(FoamMesh& mesh, Index v, const PopOptions& options, const RewriteRules& rules,
+                       FaceGrid* grid, PopInfo* info = nullptr);
+
+/// One pass over the vertices that exist when it starts, in index order (deterministic): pops
+/// every candidate it can. Returns the number of pops; `log` (if given) gets one line per pop.
+/// Copies made by a pop are looked at by the next pass: call again until it returns 0.
+int pop_vertices(FoamMesh& mesh, const PopOptions& options, const RewriteRules& rules, FaceGrid* grid,
+                 std::vector<std::string>* log = nullptr);
+
+// ---- singular vertices (singular.cpp) --------------------------------------------------
+
+/// The fans of v: its incident faces grouped into classes connected through shared edges (v, n).
+/// Each fan is sorted; fans are ordered by their smallest face. A regular vertex has one fan.
+std::vector<std::vector<Index>> vertex_fans(const FoamMesh& mesh, Index v);
+
+/// Separates a vertex with several fans into one vertex per fan. Each copy moves towards the
+/// area-weighted centroid of its fan by min(offset, a quarter of the fan's shortest edge at v),
+/// halved up to four times until check_rewrite accepts (no crossing, no inverted face). A
+/// constrained vertex keeps one copy exactly in place and constrained: the copy of the fan holding
+/// its wire-boundary edges (one face), or of the largest-area fan if none does; the other copies
+/// are free. Refused (nothing changes) when two fans hold wire-boundary edges. Returns "" after
+/// committing, else the reason.
+std::string separate_singular_vertex(FoamMesh& mesh, Index v, double offset, const RewriteRules& rules,
+                                     FaceGrid* grid);
+
+/// separate_singular_vertex() on every vertex with more than one fan, in index order. Returns the
+/// number separated; `log` gets one line for each.
+int separate_singular_vertices(FoamMesh& mesh, double offset, const RewriteRules& rules, FaceGrid* grid,
+                               std::vector<std::string>* log = nullptr);
+
+// ---- region components (components.cpp) -------------------------------------------------
+
+/// Splits every closed region whose air is in several pieces. The pieces are found from the
+/// faces' sides: around each edge, the two faces bounding a wedge of the region are connected, so
+/// a shell is a closed surface of the region (two lobes touching at a vertex or along an edge are
+/// separate shells). A shell of negative signed volume is a cavity and belongs to the innermost
+/// positive shell containing it (winding number). The piece of largest volume keeps the label
+/// (ties: the piece with the smaller face index); the others, ordered by their smallest face
+/// index, get new closed labels (RegionTable::add_closed). The target volume is shared in
+/// proportion to the measured volumes (an unset target stays unset). Faces are relabelled in
+/// place; the mesh needs no compaction. Returns the number of new regions; `log` gets one line per
+/// split region.
+int split_region_components(FoamMesh& mesh, std::vector<std::string>* log = nullptr);
+
+}  // namespace plateau
