@@ -24,6 +24,7 @@ int main(int argc, char** argv) {
   cli::register_measure_command(app);
   cli::register_render_command(app);
   cli::register_plot_command(app);
+  cli::register_bench_command(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
