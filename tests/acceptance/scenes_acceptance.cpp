@@ -12,34 +12,14 @@
 
 #include <nlohmann/json.hpp>
 
+#include "acceptance/run_scene.hpp"
+
 namespace fs = std::filesystem;
 using nlohmann::json;
+using acceptance::out_root;
+using acceptance::run_scene;
 
 namespace {
-
-fs::path out_root() {
-  static const fs::path root = [] {
-    fs::path p = fs::temp_directory_path() / ("plateau_acceptance_" + std::to_string(::getpid()));
-    fs::create_directories(p);
-    return p;
-  }();
-  return root;
-}
-
-json run_scene(const std::string& scene, const std::string& extra = "") {
-  const fs::path out = out_root() / fs::path(scene).stem();
-  const std::string cmd = std::string(PLATEAU_CLI_PATH) + " run " + scene + " --out " + out.string() +
-                          " --check --quiet " + extra;
-  const int rc = std::system(cmd.c_str());
-  EXPECT_EQ(rc, 0) << cmd;
-  std::ifstream in(out / "summary.json");
-  EXPECT_TRUE(in.good()) << "no summary for " << scene;
-  json j;
-  in >> j;
-  EXPECT_EQ(j.at("status"), "completed");
-  EXPECT_TRUE(j.at("intersection_free").get<bool>());
-  return j;
-}
 
 double sphere_area(double v) { return std::cbrt(36 * std::numbers::pi * v * v); }
 
