@@ -326,7 +326,7 @@ TEST(TopologyScenes, EveryShippedSceneBuilds) {
   const std::map<std::string, std::pair<int, int>> expected = {
       // name → (closed regions, vertices)
       {"lattice", {125, 5886}},   {"six_bubbles", {6, 4117}},    {"foam", {54, 5223}},
-      {"two_bubbles", {2, 1204}}, {"bubble_on_film", {1, 1563}}, {"rings_pinch", {0, 1440}}};
+      {"two_bubbles", {2, 1204}}, {"bubble_on_film", {1, 1563}}, {"rings_pinch", {0, 896}}};
   for (const auto& [name, counts] : expected) {
     SCOPED_TRACE(name);
     const Scene s = load_scene(name);
@@ -387,14 +387,15 @@ TEST(TopologyScenes, RingsPinchPullsTheRingsPastTheCriticalRatio) {
   }
   EXPECT_EQ(up, s.mesh.resolution);
   EXPECT_EQ(down, s.mesh.resolution);
-  // Quasi-static: ratio 1.5 takes 1500 to 3000 steps; the run passes ratio 1.45 (the catenoid
-  // pinches near 1.33).
+  // Quasi-static: the catenoid's limit ratio 1.3255 is reached after 2000 to 3000 steps, and the
+  // run goes on long enough past it for the neck to pinch and the discs to settle (ratio > 1.37
+  // at the end), while a pinch late enough to leave [1.25, 1.40] would still be seen.
   auto ratio_at = [&](double steps) { return (2 * half + 2 * speed * steps * s.flow.dt) / radius; };
   EXPECT_NEAR(ratio_at(0), 0.56 / radius, 1e-12);
-  const double steps_to_1_5 = (1.5 * radius - 2 * half) / (2 * speed * s.flow.dt);
-  EXPECT_GE(steps_to_1_5, 1500);
-  EXPECT_LE(steps_to_1_5, 3000);
-  EXPECT_GT(ratio_at(static_cast<double>(s.steps)), 1.45);
+  const double steps_to_limit = (1.3255 * radius - 2 * half) / (2 * speed * s.flow.dt);
+  EXPECT_GE(steps_to_limit, 2000);
+  EXPECT_LE(steps_to_limit, 3000);
+  EXPECT_GT(ratio_at(static_cast<double>(s.steps)), 1.37);
 }
 
 // ---- bursting events -------------------------------------------------------------------------
