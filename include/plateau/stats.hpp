@@ -128,4 +128,7 @@ nlohmann::json file_measure_to_json(const FileMeasure& m);
 /// The measurement as a human-readable multi-line report.
 std::string file_measure_to_text(const FileMeasure& m);
 
+/// Median of `v` (mean of the two middle values for an even count; 0 when empty).
+double median(std::vector<double> v);
+
 }  // namespace plateau

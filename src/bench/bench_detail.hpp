@@ -11,9 +11,12 @@
 #include <vector>
 
 #include "plateau/run.hpp"
+#include "plateau/stats.hpp"
 #include "plateau/scene.hpp"
 
 namespace plateau::bench_detail {
+
+using plateau::median;  // (stats.hpp)
 
 /// A fresh directory under the system temporary directory, removed with its content on
 /// destruction. Throws IoError when it cannot be created.
@@ -30,7 +33,7 @@ class TempDirectory {
 };
 
 /// Median of `v` (mean of the two middle values for an even count; 0 when empty).
-double median(std::vector<double> v);
+
 
 /// The resolution in [lo, hi] whose count is nearest `target` (the smaller on a tie), for a count
 /// that grows with the resolution; `count` returns nullopt for a resolution to pass over. The

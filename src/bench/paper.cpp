@@ -37,16 +37,6 @@ TempDirectory::~TempDirectory() {
   fs::remove_all(path_, ec);
 }
 
-double median(std::vector<double> v) {
-  if (v.empty()) return 0;
-  const std::size_t mid = v.size() / 2;
-  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(mid), v.end());
-  const double hi = v[mid];
-  if (v.size() % 2 == 1) return hi;
-  const double lo = *std::max_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(mid));
-  return 0.5 * (lo + hi);
-}
-
 TimedRun timed_run(Scene scene, int warmup, int steps, int threads, const fs::path& out_dir) {
   if (warmup < 0) throw InputError("--warmup: must be >= 0, got " + std::to_string(warmup));
   if (steps < 1) throw InputError("--steps: must be >= 1, got " + std::to_string(steps));

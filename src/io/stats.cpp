@@ -1,6 +1,7 @@
 // Mesh measurements, the stats.csv table and the frame comments that carry a run's region table.
 #include "plateau/stats.hpp"
 
+#include <algorithm>
 #include <charconv>
 #include <cmath>
 #include <fstream>
@@ -157,6 +158,16 @@ FrameInfo apply_frame_comments(const std::vector<std::string>& comments, FoamMes
     }
   }
   return info;
+}
+
+double median(std::vector<double> v) {
+  if (v.empty()) return 0;
+  const std::size_t mid = v.size() / 2;
+  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(mid), v.end());
+  const double hi = v[mid];
+  if (v.size() % 2 == 1) return hi;
+  const double lo = *std::max_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(mid));
+  return 0.5 * (lo + hi);
 }
 
 // ---- stats.csv ---------------------------------------------------------------------------------

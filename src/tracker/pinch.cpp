@@ -49,6 +49,18 @@ bool is_loop_edge(const Loop& loop, Index a, Index b) {
   return false;
 }
 
+/// Calls `visit(g)` for every face g sharing an edge with face f, except across the loop's edges.
+template <class Visit>
+void for_each_across(const FoamMesh& mesh, const Loop& loop, Index f, Visit&& visit) {
+  const Tri& t = mesh.tri(FaceId(f));
+  for (int k = 0; k < 3; ++k) {
+    const Index a = t[k];
+    const Index b = t[(k + 1) % 3];
+    if (is_loop_edge(loop, a, b)) continue;
+    for (FaceId g : mesh.edge_faces(VertexId(a), VertexId(b))) visit(g.idx);
+  }
+}
+
 struct Sides {
   std::vector<Index> up, down;  ///< faces incident to the loop on each side
 };
@@ -66,15 +78,9 @@ bool loop_sides(const FoamMesh& mesh, const Loop& loop, Sides& out) {
   for (Index f : faces) parent[f] = f;
   std::function<Index(Index)> root = [&](Index f) { return parent[f] == f ? f : parent[f] = root(parent[f]); };
   for (Index f : faces) {
-    const Tri& t = mesh.tri(FaceId(f));
-    for (int k = 0; k < 3; ++k) {
-      const Index a = t[k];
-      const Index b = t[(k + 1) % 3];
-      if (is_loop_edge(loop, a, b)) continue;
-      for (FaceId g : mesh.edge_faces(VertexId(a), VertexId(b))) {
-        if (parent.count(g.idx)) parent[root(g.idx)] = root(f);
-      }
-    }
+    for_each_across(mesh, loop, f, [&](Index g) {
+      if (parent.count(g)) parent[root(g)] = root(f);
+    });
   }
   std::map<Index, std::vector<Index>> classes;
   for (Index f : faces) classes[root(f)].push_back(f);
@@ -92,15 +98,9 @@ std::size_t side_size(const FoamMesh& mesh, const Loop& loop, const std::vector<
   while (!stack.empty() && seen.size() < cap) {
     const Index f = stack.back();
     stack.pop_back();
-    const Tri& t = mesh.tri(FaceId(f));
-    for (int k = 0; k < 3; ++k) {
-      const Index a = t[k];
-      const Index b = t[(k + 1) % 3];
-      if (is_loop_edge(loop, a, b)) continue;
-      for (FaceId g : mesh.edge_faces(VertexId(a), VertexId(b))) {
-        if (seen.insert(g.idx).second) stack.push_back(g.idx);
-      }
-    }
+    for_each_across(mesh, loop, f, [&](Index g) {
+      if (seen.insert(g).second) stack.push_back(g);
+    });
   }
   return seen.size();
 }
