@@ -9,13 +9,39 @@
 // straight-line path, so no two triangles can cross during the move. Violating pairs get their free
 // vertices' displacements scaled down (the smallest factor wins per vertex), repeated until every
 // pair holds; a pair that only constrained motion violates is reported.
+//
+// Cost. Only triangles whose swept boxes (grown by δ) overlap can hold such a pair; a corner grid
+// meets each of those triangle pairs once and examines it on the spot, keeping only violating
+// primitive pairs (sorted before they are applied, so the result does not depend on the thread
+// count). Every triangle pair first gets a bound on how far any of its primitive pairs can close
+// (through the triangles' mean displacements and spreads, or their largest ones) and is cleared at
+// once if a lower bound on all of its non-sharing primitive distances exceeds that plus δ:
+// - sharing an edge ab (third corners c, d, opening angle φ between the half-planes, σ = sin φ, or 1
+//   when φ ≥ 90°): a point at height t above line ab on one side is at least t σ from the other
+//   side's half-plane, so c is at least h_c σ from triangle abd; for the edges bc and ad, if their
+//   points x, y are ε apart then both heights are at most ε/σ, which bounds how far their
+//   projections on ab can have come from the far ends: ε ≥ L σ / (σ + |cot ∠b of abc| + |cot ∠a
+//   of abd|) (and likewise for ac and bd);
+// - sharing one corner a: every non-sharing primitive pair has one side on the edge opposite a in
+//   one triangle and the other side in the other triangle, so the distances from each opposite
+//   edge to the other triangle bound them all (bounded below by the triangle's plane when both
+//   ends are on one side, by the direction from its centroid to the edge's midpoint, or by its
+//   bounding sphere);
+// - sharing nothing: the bounding spheres, or the direction between the centroids.
+// Pairs that are not cleared fall back to cheap per-primitive bounds and then exact distances.
+// After a round of scaling only the triangle pairs around scaled vertices are examined again,
+// with those triangles' motion bounds recomputed (a shortened move can make a pair's relative
+// motion larger, not only smaller).
+#include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 #include <tbb/enumerable_thread_specific.h>
 
 #include <algorithm>
 #include <array>
+#include <cstdint>
+#include <span>
 #include <cmath>
-#include <numeric>
+#include <limits>
 
 #include "geometry/spatial_grid.hpp"
 #include "plateau/flow.hpp"
@@ -119,120 +145,323 @@ Bounds closing_bounds(const Primitive& p, const std::vector<Vec3>& d) {
   return {rel, mine + theirs};
 }
 
-bool shares(const Tri& t, Index v) { return t[0] == v || t[1] == v || t[2] == v; }
+/// Per triangle, before the move: centroid, radius about it, unit normal (zero if degenerate) and
+/// twice the area.
+struct FaceShape {
+  Vec3 centre = Vec3::Zero();
+  Vec3 normal = Vec3::Zero();
+  double radius = 0;
+  double twice_area = 0;
+};
+
+/// Per triangle, of the current displacements: their mean, the largest distance of one from the
+/// mean, and the largest length.
+struct FaceMotion {
+  Vec3 mean = Vec3::Zero();
+  double spread = 0;
+  double largest = 0;
+};
+
+/// Everything the pair test reads of a triangle, together (two cache lines).
+struct alignas(64) FaceData {
+  Tri tri{};
+  FaceShape shape;
+  FaceMotion motion;
+};
+
+FaceMotion face_motion(const Tri& t, const std::vector<Vec3>& d) {
+  FaceMotion m;
+  m.mean = (d[t[0]] + d[t[1]] + d[t[2]]) / 3.0;
+  for (const Index v : t) {
+    m.spread = std::max(m.spread, (d[v] - m.mean).norm());
+    m.largest = std::max(m.largest, d[v].norm());
+  }
+  return m;
+}
+
+/// The triangle pair test: finds the primitive pairs of two triangles that the current
+/// displacements would bring within δ.
+class PairExaminer {
+ public:
+  PairExaminer(std::span<const Vec3> before, const std::vector<Vec3>& disp,
+               const std::vector<FaceData>& faces, double delta)
+      : x_(before), disp_(disp), faces_(faces), delta_(delta) {}
+
+  /// Calls keep(p) for every violating primitive pair p of triangles fi and gi.
+  template <class Keep>
+  void examine(Index fi, Index gi, const Keep& keep) const {
+    const Tri& f = faces_[fi].tri;
+    const Tri& g = faces_[gi].tri;
+    const FaceMotion& mf = faces_[fi].motion;
+    const FaceMotion& mg = faces_[gi].motion;
+    // No corner of one triangle moves relative to a corner of the other by more than `closing`
+    // (through the means, or by the sum of absolute moves): no distance between them shrinks more.
+    const double closing =
+        std::min(mf.spread + mg.spread + (mf.mean - mg.mean).norm(), mf.largest + mg.largest);
+    const double reach = closing + delta_;
+    int shared = 0;
+    int in_f[3] = {0, 0, 0};
+    int in_g[3] = {0, 0, 0};
+    for (int i = 0; i < 3; ++i) {
+      for (int j = 0; j < 3; ++j) {
+        if (f[i] != g[j]) continue;
+        in_f[shared] = i;
+        in_g[shared] = j;
+        ++shared;
+      }
+    }
+    if (shared == 3) return;  // the same corners: no primitive pair shares nothing
+    if (shared == 0) {
+      const FaceShape& sf = faces_[fi].shape;
+      const FaceShape& sg = faces_[gi].shape;
+      if ((sf.centre - sg.centre).norm() - sf.radius - sg.radius > reach) return;
+      if (apart_along(sg.centre - sf.centre, f, g, reach)) return;
+    } else if (shared == 1) {
+      if (edge_clear(f[(in_f[0] + 1) % 3], f[(in_f[0] + 2) % 3], gi, reach) &&
+          edge_clear(g[(in_g[0] + 1) % 3], g[(in_g[0] + 2) % 3], fi, reach)) {
+        return;
+      }
+    } else {
+      const Index a = f[in_f[0]];
+      const Index b = f[in_f[1]];
+      const Index c = f[3 - in_f[0] - in_f[1]];
+      const Index d = g[3 - in_g[0] - in_g[1]];
+      if (hinge_clear(a, b, c, d, fi, gi, reach)) return;
+    }
+    primitives(fi, gi, reach, keep);
+  }
+
+ private:
+  /// True if, along direction u, every point of `far` lies more than `reach` beyond every point
+  /// of `near` (a separating direction: no distance between them is smaller).
+  template <std::size_t N, std::size_t M>
+  [[nodiscard]] bool apart_along(const Vec3& u, const std::array<Index, N>& near,
+                                 const std::array<Index, M>& far, double reach) const {
+    double top = -std::numeric_limits<double>::infinity();
+    double bottom = std::numeric_limits<double>::infinity();
+    for (const Index v : near) top = std::max(top, u.dot(x_[v]));
+    for (const Index v : far) bottom = std::min(bottom, u.dot(x_[v]));
+    const double gap = bottom - top;
+    return gap > 0 && gap * gap > reach * reach * u.squaredNorm();
+  }
+
+  /// True if segment pq is farther than `reach` from triangle k: by its plane, by the direction
+  /// from its centroid to the segment's midpoint, or by its bounding sphere.
+  [[nodiscard]] bool edge_clear(Index p, Index q, Index k, double reach) const {
+    const FaceShape& s = faces_[k].shape;
+    const double hp = s.normal.dot(x_[p] - s.centre);
+    const double hq = s.normal.dot(x_[q] - s.centre);
+    if ((hp > reach && hq > reach) || (hp < -reach && hq < -reach)) return true;
+    const Vec3 towards = 0.5 * (x_[p] + x_[q]) - s.centre;
+    if (apart_along(towards, faces_[k].tri, std::array<Index, 2>{p, q}, reach)) return true;
+    return point_segment_distance(s.centre, x_[p], x_[q]) - s.radius > reach;
+  }
+
+  /// True if no non-sharing primitive pair of triangles abc (fi) and abd (gi) is within `reach`.
+  [[nodiscard]] bool hinge_clear(Index a, Index b, Index c, Index d, Index fi, Index gi, double reach) const {
+    const double area_f = faces_[fi].shape.twice_area;
+    const double area_g = faces_[gi].shape.twice_area;
+    const Vec3 ab = x_[b] - x_[a];
+    const double len2 = ab.squaredNorm();
+    if (!(area_f > 0 && area_g > 0 && len2 > 0)) return false;
+    const double len = std::sqrt(len2);
+    const Vec3 ac = x_[c] - x_[a];
+    const Vec3 ad = x_[d] - x_[a];
+    const double hc = area_f / len;  // heights of c and d above line ab
+    const double hd = area_g / len;
+    // sin of the opening angle, or 1 past a right angle (where the nearest point of the other
+    // half-plane is on the hinge).
+    double sigma = 1;
+    if (ac.dot(ad) * len2 - ac.dot(ab) * ad.dot(ab) > 0) {
+      sigma = std::abs(faces_[gi].shape.normal.dot(ac)) / hc;
+    }
+    if (std::min(hc, hd) * sigma <= reach) return false;
+    const Vec3 bc = x_[c] - x_[b];
+    const Vec3 bd = x_[d] - x_[b];
+    const double cot_fa = std::abs(ac.dot(ab)) / area_f;
+    const double cot_fb = std::abs(bc.dot(ab)) / area_f;
+    const double cot_ga = std::abs(ad.dot(ab)) / area_g;
+    const double cot_gb = std::abs(bd.dot(ab)) / area_g;
+    return len * sigma > reach * (sigma + cot_fb + cot_ga) && len * sigma > reach * (sigma + cot_fa + cot_gb);
+  }
+
+  template <class Keep>
+  void consider(Primitive p, double lower, const Keep& keep, bool edges) const {
+    // Only the exact distance can tell once the pair's own bound reaches the cheap lower bound.
+    p.edges = edges;
+    const double bound = closing_bounds(p, disp_).best();
+    if (lower > bound + delta_) return;
+    p.gap = edges ? segment_segment_distance(x_[p.v[0]], x_[p.v[1]], x_[p.v[2]], x_[p.v[3]])
+                  : point_triangle_distance(x_[p.v[0]], x_[p.v[1]], x_[p.v[2]], x_[p.v[3]]);
+    if (bound >= p.gap - delta_) keep(p);
+  }
+
+  template <class Keep>
+  void primitives(Index fi, Index gi, double reach, const Keep& keep) const {
+    const Tri& f = faces_[fi].tri;
+    const Tri& g = faces_[gi].tri;
+    for (int side = 0; side < 2; ++side) {
+      const Tri& a = side == 0 ? f : g;
+      const Tri& b = side == 0 ? g : f;
+      const FaceShape& sb = faces_[side == 0 ? gi : fi].shape;
+      for (const Index p : a) {
+        if (shares(b, p)) continue;
+        // Lower bounds on the distance: to the plane, and to the bounding sphere.
+        const Vec3 off = x_[p] - sb.centre;
+        const double plane = std::abs(off.dot(sb.normal));
+        if (plane > reach) continue;
+        const double sphere = off.norm() - sb.radius;
+        if (sphere > reach) continue;
+        Primitive prim;
+        prim.v = {p, b[0], b[1], b[2]};
+        consider(prim, std::max(plane, sphere), keep, false);
+      }
+    }
+    for (int i = 0; i < 3; ++i) {
+      const Index a0 = f[i];
+      const Index a1 = f[(i + 1) % 3];
+      for (int j = 0; j < 3; ++j) {
+        const Index b0 = g[j];
+        const Index b1 = g[(j + 1) % 3];
+        if (a0 == b0 || a0 == b1 || a1 == b0 || a1 == b1) continue;
+        // Lower bounds: through the midpoints and half-lengths, and the distance between the
+        // carrying lines.
+        const double apart = (0.5 * (x_[a0] + x_[a1] - x_[b0] - x_[b1])).norm() -
+                             0.5 * (x_[a1] - x_[a0]).norm() - 0.5 * (x_[b1] - x_[b0]).norm();
+        if (apart > reach) continue;
+        double lines = 0;
+        {
+          const Vec3 n = (x_[a1] - x_[a0]).cross(x_[b1] - x_[b0]);
+          const double nn = n.norm();
+          if (nn > 0) {
+            lines = std::abs((x_[b0] - x_[a0]).dot(n)) / nn;
+            if (lines > reach) continue;
+          }
+        }
+        Primitive prim;
+        // Canonical order, so the same edge pair met through different faces is kept once.
+        std::array<Index, 2> e1 = {std::min(a0, a1), std::max(a0, a1)};
+        std::array<Index, 2> e2 = {std::min(b0, b1), std::max(b0, b1)};
+        if (e2 < e1) std::swap(e1, e2);
+        prim.v = {e1[0], e1[1], e2[0], e2[1]};
+        consider(prim, std::max(apart, lines), keep, true);
+      }
+    }
+  }
+
+  static bool shares(const Tri& t, Index v) { return t[0] == v || t[1] == v || t[2] == v; }
+
+  std::span<const Vec3> x_;
+  const std::vector<Vec3>& disp_;
+  const std::vector<FaceData>& faces_;
+  double delta_;
+};
+
+/// The limiter's arrays, kept from one call to the next on the calling thread: allocating and
+/// first touching them anew every sub-step would cost about as much as the work itself (they hold
+/// some 250 bytes per triangle of the largest mesh seen). Every entry read in a call is written in
+/// that call first.
+struct Workspace {
+  std::vector<Vec3> disp;
+  std::vector<Index> live;
+  std::vector<spatial::Box> boxes;
+  std::vector<FaceData> faces;
+  std::vector<double> factor;
+  std::vector<std::uint8_t> dirty;
+  std::vector<Index> dirty_faces;
+  spatial::CornerGrid grid;
+};
 
 }  // namespace
 
 LimiterReport limit_displacements(FoamMesh& mesh, std::span<const Vec3> before, double delta, double h) {
   LimiterReport rep;
   const Index nv = mesh.vertex_slots();
+  const Index nf = mesh.face_slots();
   auto pos = mesh.positions();
-  std::vector<Vec3> disp(nv, Vec3::Zero());
-  for (Index v = 0; v < nv; ++v) {
-    if (mesh.alive(VertexId(v))) disp[v] = pos[v] - before[v];
-  }
-  const std::vector<FaceId> faces = mesh.faces();
-  std::vector<spatial::Box> boxes(faces.size());
-  // Per face: centroid, radius about it and unit normal (before the move), for cheap culling.
-  std::vector<Vec3> centre(faces.size()), unit_normal(faces.size()), mean_disp(faces.size());
-  std::vector<double> radius(faces.size()), spread(faces.size());
-  tbb::parallel_for(std::size_t{0}, faces.size(), [&](std::size_t i) {
-    const Tri& t = mesh.tri(faces[i]);
-    spatial::Box b = spatial::triangle_box(before[t[0]], before[t[1]], before[t[2]]);
-    const spatial::Box a = spatial::triangle_box(pos[t[0]], pos[t[1]], pos[t[2]]);
-    b.lo = b.lo.cwiseMin(a.lo).array() - delta;
-    b.hi = b.hi.cwiseMax(a.hi).array() + delta;
-    boxes[i] = b;
-    centre[i] = (before[t[0]] + before[t[1]] + before[t[2]]) / 3.0;
-    radius[i] = std::max({(before[t[0]] - centre[i]).norm(), (before[t[1]] - centre[i]).norm(),
-                          (before[t[2]] - centre[i]).norm()});
-    const Vec3 n = (before[t[1]] - before[t[0]]).cross(before[t[2]] - before[t[0]]);
-    const double len = n.norm();
-    unit_normal[i] = len > 0 ? Vec3(n / len) : Vec3::Zero();
-    mean_disp[i] = (disp[t[0]] + disp[t[1]] + disp[t[2]]) / 3.0;
-    spread[i] = std::max({(disp[t[0]] - mean_disp[i]).norm(), (disp[t[1]] - mean_disp[i]).norm(),
-                          (disp[t[2]] - mean_disp[i]).norm()});
+  const auto tris = mesh.triangles();
+  // A call nested in this one on the same thread (a task picked up while this call waits for its
+  // own) gets a fresh workspace rather than this call's.
+  static thread_local Workspace kept;
+  static thread_local bool kept_in_use = false;
+  Workspace fresh;
+  Workspace& ws = kept_in_use ? fresh : kept;
+  struct Claim {
+    bool* flag;
+    bool had;
+    ~Claim() { *flag = had; }
+  } const claim{&kept_in_use, kept_in_use};
+  kept_in_use = true;
+  std::vector<Vec3>& disp = ws.disp;
+  disp.resize(nv);
+  tbb::parallel_for(tbb::blocked_range<Index>(0, nv, 4096), [&](const tbb::blocked_range<Index>& r) {
+    for (Index v = r.begin(); v != r.end(); ++v) {
+      disp[v] = mesh.alive(VertexId(v)) ? Vec3(pos[v] - before[v]) : Vec3::Zero();
+    }
   });
-  // Face pairs whose swept boxes (grown by δ) overlap: only they can come within δ.
-  const auto pairs = spatial::overlapping_pairs(boxes);
+  std::vector<Index>& live = ws.live;
+  live.clear();
+  for (Index f = 0; f < nf; ++f) {
+    if (mesh.alive(FaceId(f))) live.push_back(f);
+  }
+  std::vector<spatial::Box>& boxes = ws.boxes;
+  std::vector<FaceData>& faces = ws.faces;
+  boxes.resize(nf);
+  faces.resize(nf);
+  using Range = tbb::blocked_range<std::size_t>;
+  tbb::parallel_for(Range(0, live.size(), 1024), [&](const Range& r) {
+    for (std::size_t i = r.begin(); i != r.end(); ++i) {
+      const Index f = live[i];
+      const Tri& t = tris[f];
+      spatial::Box b = spatial::triangle_box(before[t[0]], before[t[1]], before[t[2]]);
+      const spatial::Box a = spatial::triangle_box(pos[t[0]], pos[t[1]], pos[t[2]]);
+      b.lo = b.lo.cwiseMin(a.lo).array() - delta;
+      b.hi = b.hi.cwiseMax(a.hi).array() + delta;
+      boxes[f] = b;
+      faces[f].tri = t;
+      FaceShape& s = faces[f].shape;
+      s.centre = (before[t[0]] + before[t[1]] + before[t[2]]) / 3.0;
+      s.radius = std::max({(before[t[0]] - s.centre).norm(), (before[t[1]] - s.centre).norm(),
+                           (before[t[2]] - s.centre).norm()});
+      const Vec3 n = (before[t[1]] - before[t[0]]).cross(before[t[2]] - before[t[0]]);
+      s.twice_area = n.norm();
+      s.normal = s.twice_area > 0 ? Vec3(n / s.twice_area) : Vec3::Zero();
+      faces[f].motion = face_motion(t, disp);
+    }
+  });
+  // Triangle pairs whose swept boxes (grown by δ) overlap: only they can come within δ. Scaling
+  // only shortens moves, so the boxes stay valid for every round.
+  spatial::CornerGrid& grid = ws.grid;
+  grid.rebuild(boxes, live);
+  const PairExaminer examiner(before, disp, faces, delta);
 
-  // The primitive pairs of the face pairs `which` that the current displacements would bring
-  // within δ (by the smaller of the relative and absolute bounds).
-  const auto violations = [&](const std::vector<std::size_t>& which) {
-    tbb::enumerable_thread_specific<std::vector<Primitive>> local;
-    tbb::parallel_for(std::size_t{0}, which.size(), [&](std::size_t k) {
-      const std::size_t fi = pairs[which[k]].first;
-      const std::size_t gi = pairs[which[k]].second;
-      const Tri& f = mesh.tri(faces[fi]);
-      const Tri& g = mesh.tri(faces[gi]);
-      // Bound on the relative displacement between a corner of one face and a corner of the
-      // other (through the faces' mean displacements): no distance between points of the two
-      // faces shrinks by more.
-      const double rel = spread[fi] + spread[gi] + (mean_disp[fi] - mean_disp[gi]).norm();
-      const double reachable = rel + delta;
-      if ((centre[fi] - centre[gi]).norm() - radius[fi] - radius[gi] > reachable) return;
-      auto& out = local.local();
-      const auto consider = [&](Primitive p, double gap) {
-        p.gap = gap;
-        if (closing_bounds(p, disp).best() >= gap - delta) out.push_back(p);
-      };
-      for (int side = 0; side < 2; ++side) {
-        const Tri& a = side == 0 ? f : g;
-        const Tri& b = side == 0 ? g : f;
-        const std::size_t bi = side == 0 ? gi : fi;
-        for (const Index p : a) {
-          if (shares(b, p)) continue;
-          // Lower bounds on the distance: to the bounding sphere, and to the plane.
-          const Vec3 off = before[p] - centre[bi];
-          if (std::abs(off.dot(unit_normal[bi])) > reachable || off.norm() - radius[bi] > reachable) continue;
-          Primitive prim;
-          prim.v = {p, b[0], b[1], b[2]};
-          consider(prim, point_triangle_distance(before[p], before[b[0]], before[b[1]], before[b[2]]));
-        }
-      }
-      for (int i = 0; i < 3; ++i) {
-        const Index a0 = f[i];
-        const Index a1 = f[(i + 1) % 3];
-        for (int j = 0; j < 3; ++j) {
-          const Index b0 = g[j];
-          const Index b1 = g[(j + 1) % 3];
-          if (a0 == b0 || a0 == b1 || a1 == b0 || a1 == b1) continue;
-          const double apart = (0.5 * (before[a0] + before[a1] - before[b0] - before[b1])).norm() -
-                               0.5 * (before[a1] - before[a0]).norm() - 0.5 * (before[b1] - before[b0]).norm();
-          if (apart > reachable) continue;
-          {
-            // The distance between the carrying lines is a lower bound as well.
-            const Vec3 n = (before[a1] - before[a0]).cross(before[b1] - before[b0]);
-            const double nn = n.norm();
-            if (nn > 0 && std::abs((before[b0] - before[a0]).dot(n)) > reachable * nn) continue;
-          }
-          Primitive prim;
-          prim.edges = true;
-          // Canonical order, so the same edge pair met through different faces is kept once.
-          std::array<Index, 2> e1 = {std::min(a0, a1), std::max(a0, a1)};
-          std::array<Index, 2> e2 = {std::min(b0, b1), std::max(b0, b1)};
-          if (e2 < e1) std::swap(e1, e2);
-          prim.v = {e1[0], e1[1], e2[0], e2[1]};
-          consider(prim, segment_segment_distance(before[prim.v[0]], before[prim.v[1]], before[prim.v[2]],
-                                                  before[prim.v[3]]));
-        }
-      }
-    });
-    std::vector<Primitive> out;
-    for (const auto& part : local) out.insert(out.end(), part.begin(), part.end());
-    std::sort(out.begin(), out.end());
-    out.erase(std::unique(out.begin(), out.end()), out.end());
-    return out;
-  };
-
-  std::vector<std::size_t> which(pairs.size());
-  std::iota(which.begin(), which.end(), std::size_t{0});
-  std::vector<double> factor(nv, 1.0);
-  std::vector<std::uint8_t> touched(nv, 0);
+  std::vector<double>& factor = ws.factor;
+  factor.assign(nv, 1.0);
+  std::vector<std::uint8_t>& dirty = ws.dirty;
+  dirty.assign(nf, 0);
+  std::vector<Index>& dirty_faces = ws.dirty_faces;
+  dirty_faces.clear();
   // Scaling a vertex changes the relative motion of every pair it belongs to, so after each round
-  // the face pairs around the scaled vertices are evaluated again, until a round scales nothing.
-  for (int round = 0; !which.empty(); ++round) {
-    const std::vector<Primitive> bad = violations(which);
+  // the triangle pairs around the scaled vertices are examined again, until a round scales nothing.
+  for (int round = 0;; ++round) {
+    tbb::enumerable_thread_specific<std::vector<Primitive>> local;
+    // Violations are rare: the thread's list is looked up only when one is found.
+    const auto keep = [&](const Primitive& p) { local.local().push_back(p); };
+    if (round == 0) {
+      grid.for_each_pair([&](Index f, Index g) { examiner.examine(f, g, keep); });
+    } else {
+      tbb::parallel_for(std::size_t{0}, dirty_faces.size(), [&](std::size_t k) {
+        const Index f = dirty_faces[k];
+        // A pair of two dirty triangles is examined from the lower one only.
+        grid.for_each_overlap(boxes[f], [&](Index g) {
+          if (g != f && !(dirty[g] && g < f)) examiner.examine(f, g, keep);
+        });
+      });
+    }
+    std::vector<Primitive> bad;
+    for (const auto& part : local) bad.insert(bad.end(), part.begin(), part.end());
+    std::sort(bad.begin(), bad.end());
+    bad.erase(std::unique(bad.begin(), bad.end()), bad.end());
     rep.candidates += static_cast<Index>(bad.size());
     std::vector<Index> scaled;
     for (const Primitive& p : bad) {
@@ -252,15 +481,18 @@ LimiterReport limit_displacements(FoamMesh& mesh, std::span<const Vec3> before, 
       if (!any_free) ++rep.unresolved;
     }
     if (scaled.empty()) break;
-    for (Index v : scaled) touched[v] = 1;
-    which.clear();
-    for (std::size_t k = 0; k < pairs.size(); ++k) {
-      bool hit = false;
-      for (const Index v : mesh.tri(faces[pairs[k].first])) hit = hit || touched[v];
-      for (const Index v : mesh.tri(faces[pairs[k].second])) hit = hit || touched[v];
-      if (hit) which.push_back(k);
+    for (const Index f : dirty_faces) dirty[f] = 0;
+    dirty_faces.clear();
+    for (const Index v : scaled) {
+      for (const Index f : mesh.vertex_faces(VertexId(v))) dirty_faces.push_back(f);
     }
-    for (Index v : scaled) touched[v] = 0;
+    std::sort(dirty_faces.begin(), dirty_faces.end());
+    dirty_faces.erase(std::unique(dirty_faces.begin(), dirty_faces.end()), dirty_faces.end());
+    // The triangles' motion summaries follow the shortened moves (the means and spreads can grow).
+    for (const Index f : dirty_faces) {
+      dirty[f] = 1;
+      faces[f].motion = face_motion(tris[f], disp);
+    }
   }
   for (Index v = 0; v < nv; ++v) {
     if (factor[v] == 1.0) continue;

@@ -131,6 +131,96 @@ bool BoxGrid::owns_pair(std::size_t c, const Box& a, const Box& b) const {
   return key(coord(corner.x(), 0), coord(corner.y(), 1), coord(corner.z(), 2)) == cell_keys_[c];
 }
 
+void CornerGrid::rebuild(std::span<const Box> boxes, std::span<const Index> items) {
+  level_count_ = 0;
+  if (items.empty()) return;
+  Vec3 lo = boxes[items[0]].lo;
+  Vec3 hi = boxes[items[0]].hi;
+  for (const Index i : items) {
+    PLATEAU_ASSERT(boxes[i].lo.allFinite() && boxes[i].hi.allFinite(), "CornerGrid: non-finite box");
+    lo = lo.cwiseMin(boxes[i].lo);
+    hi = hi.cwiseMax(boxes[i].hi);
+  }
+  origin_ = lo;
+  const double span = (hi - lo).maxCoeff();
+  // Levels take the narrowest 99 % of the boxes left (all of a small remainder), so a few wide
+  // boxes never coarsen the cells of the many.
+  constexpr double kShare = 0.99;
+  constexpr std::size_t kSmallRest = 256;
+  rest_.assign(items.begin(), items.end());
+  while (!rest_.empty()) {
+    extent_.resize(rest_.size());
+    for (std::size_t e = 0; e < rest_.size(); ++e) {
+      extent_[e] = (boxes[rest_[e]].hi - boxes[rest_[e]].lo).maxCoeff();
+    }
+    const double widest = *std::max_element(extent_.begin(), extent_.end());
+    double cell = widest;
+    if (rest_.size() > kSmallRest) {
+      sorted_ = extent_;
+      const auto nth =
+          sorted_.begin() + static_cast<std::ptrdiff_t>(kShare * static_cast<double>(sorted_.size() - 1));
+      std::nth_element(sorted_.begin(), nth, sorted_.end());
+      cell = *nth;
+    }
+    if (!(cell > 0.0)) cell = widest;
+    if (!(cell > 0.0)) cell = span > 0.0 ? span : 1.0;
+    // At most 2^20 cells a side, so that coordinates fit their bits with a margin.
+    while (span / cell >= static_cast<double>(std::int64_t{1} << 20) - 2.0) cell *= 2.0;
+    if (level_count_ == levels_.size()) levels_.emplace_back();
+    Level& level = levels_[level_count_++];
+    // Cells a hair wider than the boxes: rounding in coord() cannot push two overlapping boxes'
+    // corners two cells apart.
+    level.cell = cell * (1.0 + 1e-6);
+    level.inv_cell = 1.0 / level.cell;
+    // Boxes too wide for this level get the largest key: sorted last, they are the next level's.
+    constexpr std::uint64_t kWider = ~std::uint64_t{0};
+    entries_.resize(rest_.size());
+    using Range = tbb::blocked_range<std::size_t>;
+    tbb::parallel_for(Range(0, rest_.size(), 4096), [&](const Range& r) {
+      for (std::size_t e = r.begin(); e != r.end(); ++e) {
+        const Vec3& c = boxes[rest_[e]].lo;
+        entries_[e].item = rest_[e];
+        entries_[e].key = kWider;
+        if (extent_[e] <= cell) {
+          entries_[e].key = key(coord(level, c.x(), 0), coord(level, c.y(), 1), coord(level, c.z(), 2));
+        }
+      }
+    });
+    tbb::parallel_sort(entries_.begin(), entries_.end());
+    std::size_t fits = entries_.size();
+    while (fits > 0 && entries_[fits - 1].key == kWider) --fits;
+    wider_.clear();
+    for (std::size_t e = fits; e < entries_.size(); ++e) wider_.push_back(entries_[e].item);
+    level.keys.clear();
+    level.begin.clear();
+    for (std::size_t e = 0; e < fits; ++e) {
+      if (e == 0 || entries_[e].key != entries_[e - 1].key) {
+        level.keys.push_back(entries_[e].key);
+        level.begin.push_back(e);
+      }
+    }
+    level.items.resize(fits);
+    level.boxes.resize(fits);
+    tbb::parallel_for(Range(0, fits, 4096), [&](const Range& r) {
+      for (std::size_t e = r.begin(); e != r.end(); ++e) {
+        level.items[e] = entries_[e].item;
+        level.boxes[e] = boxes[entries_[e].item];
+      }
+    });
+    level.begin.push_back(fits);
+    rest_.swap(wider_);
+  }
+}
+
+std::int64_t CornerGrid::coord(const Level& l, double x, int axis) const {
+  // Monotone in x; registered corners land in [1, 2^20], anything else is clamped to that range
+  // (which keeps every overlap inside the scanned cells).
+  const double t = std::floor((x - origin_[axis]) * l.inv_cell);
+  constexpr double kTop = static_cast<double>((std::int64_t{1} << 20) - 1);
+  if (!(t > 0.0)) return 1;
+  return t >= kTop ? (std::int64_t{1} << 20) : static_cast<std::int64_t>(t) + 1;
+}
+
 std::vector<std::pair<Index, Index>> overlapping_pairs(std::span<const Box> boxes) {
   using Pair = std::pair<Index, Index>;
   const BoxGrid grid(boxes);

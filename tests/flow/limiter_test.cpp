@@ -2,8 +2,12 @@
 // cross are shortened (or undone) so that no two triangles ever intersect.
 #include <gtest/gtest.h>
 
+#include <tbb/global_control.h>
+
+#include <algorithm>
 #include <cmath>
 #include <numbers>
+#include <random>
 
 #include "plateau/flow.hpp"
 #include "plateau/generators.hpp"
@@ -191,4 +195,331 @@ TEST(Limiter, FlowOfTwoBubblesFlungTogetherNeverCrosses) {
   }
   EXPECT_GT(limited, 0);
   m.validate({.check_intersections = true});
+}
+
+// ---- the guarantee, checked pair by pair --------------------------------------------------------
+
+namespace {
+
+double segment_point_distance(const Vec3& p, const Vec3& a, const Vec3& b) {
+  const Vec3 ab = b - a;
+  const double len2 = ab.squaredNorm();
+  const double t = len2 > 0 ? std::clamp((p - a).dot(ab) / len2, 0.0, 1.0) : 0.0;
+  return (a + t * ab - p).norm();
+}
+
+/// Distance from p to triangle abc: to its plane when p projects inside, else to the nearest side.
+double tri_point_distance(const Vec3& p, const Vec3& a, const Vec3& b, const Vec3& c) {
+  const Vec3 n = (b - a).cross(c - a);
+  if (n.squaredNorm() > 0) {
+    const Vec3 q = p - n * (p - a).dot(n) / n.squaredNorm();
+    const bool inside = (b - a).cross(q - a).dot(n) >= 0 && (c - b).cross(q - b).dot(n) >= 0 &&
+                        (a - c).cross(q - c).dot(n) >= 0;
+    if (inside) return (p - q).norm();
+  }
+  return std::min(
+      {segment_point_distance(p, a, b), segment_point_distance(p, b, c), segment_point_distance(p, c, a)});
+}
+
+/// Distance between segments pq and rs: the endpoints against the other segment, or the closest
+/// points of the carrying lines when both lie inside.
+double seg_seg_distance(const Vec3& p, const Vec3& q, const Vec3& r, const Vec3& s) {
+  double d = std::min({segment_point_distance(p, r, s), segment_point_distance(q, r, s),
+                       segment_point_distance(r, p, q), segment_point_distance(s, p, q)});
+  const Vec3 u = q - p;
+  const Vec3 v = s - r;
+  const Vec3 w = p - r;
+  const double a = u.dot(u), b = u.dot(v), c = v.dot(v), e = u.dot(w), f = v.dot(w);
+  const double den = a * c - b * b;
+  if (den > 1e-14 * a * c) {
+    const double sp = (b * f - c * e) / den;
+    const double tp = (a * f - b * e) / den;
+    if (sp > 0 && sp < 1 && tp > 0 && tp < 1) d = std::min(d, (p + sp * u - r - tp * v).norm());
+  }
+  return d;
+}
+
+/// Counts the point-triangle and edge-edge pairs sharing no vertex that the move from `before`
+/// to the mesh's positions could bring within δ and that the limiter let through: the closing
+/// bound reaches the gap less δ, their swept boxes grown by δ/2 meet, and a free vertex of theirs
+/// still moves. Every pair is tested (no culling), and the count of pairs whose closing bound
+/// comes within a factor of two of the allowance is returned in `near`.
+int unguarded_pairs(const FoamMesh& m, const std::vector<Vec3>& before, double delta, int* near) {
+  std::vector<std::array<Index, 2>> edges;
+  for (const FaceId f : m.faces()) {
+    const Tri& t = m.tri(f);
+    for (int k = 0; k < 3; ++k) {
+      edges.push_back({std::min(t[k], t[(k + 1) % 3]), std::max(t[k], t[(k + 1) % 3])});
+    }
+  }
+  std::sort(edges.begin(), edges.end());
+  edges.erase(std::unique(edges.begin(), edges.end()), edges.end());
+  const auto disp = [&](Index v) -> Vec3 { return m.position(VertexId(v)) - before[v]; };
+  const auto box = [&](std::initializer_list<Index> vs) {
+    Vec3 lo = before[*vs.begin()], hi = lo;
+    for (const Index v : vs) {
+      for (const Vec3& x : {before[v], m.position(VertexId(v))}) {
+        lo = lo.cwiseMin(x);
+        hi = hi.cwiseMax(x);
+      }
+    }
+    return std::pair<Vec3, Vec3>(lo.array() - delta / 2, hi.array() + delta / 2);
+  };
+  int bad = 0;
+  *near = 0;
+  const auto check = [&](std::initializer_list<Index> mine, std::initializer_list<Index> theirs, double gap) {
+    double rel = 0, own = 0, other = 0;
+    for (const Index p : mine) {
+      own = std::max(own, disp(p).norm());
+      for (const Index q : theirs) rel = std::max(rel, (disp(p) - disp(q)).norm());
+    }
+    for (const Index q : theirs) other = std::max(other, disp(q).norm());
+    const double bound = std::min(rel, own + other);
+    if (bound > 0.5 * (gap - delta)) ++*near;
+    if (bound < gap - delta + 1e-12) return;
+    const auto [alo, ahi] = box(mine);
+    const auto [blo, bhi] = box(theirs);
+    if ((alo.array() > bhi.array()).any() || (blo.array() > ahi.array()).any()) return;
+    bool moving = false;
+    for (const auto& side : {mine, theirs}) {
+      for (const Index v : side) moving = moving || (!m.constrained(VertexId(v)) && disp(v).norm() > 0);
+    }
+    if (moving) ++bad;
+  };
+  for (Index p = 0; p < m.vertex_slots(); ++p) {
+    for (const FaceId f : m.faces()) {
+      const Tri& t = m.tri(f);
+      if (t[0] == p || t[1] == p || t[2] == p) continue;
+      check({p}, {t[0], t[1], t[2]}, tri_point_distance(before[p], before[t[0]], before[t[1]], before[t[2]]));
+    }
+  }
+  for (std::size_t i = 0; i < edges.size(); ++i) {
+    for (std::size_t j = i + 1; j < edges.size(); ++j) {
+      const auto& e = edges[i];
+      const auto& g = edges[j];
+      if (e[0] == g[0] || e[0] == g[1] || e[1] == g[0] || e[1] == g[1]) continue;
+      check({e[0], e[1]}, {g[0], g[1]},
+            seg_seg_distance(before[e[0]], before[e[1]], before[g[0]], before[g[1]]));
+    }
+  }
+  return bad;
+}
+
+/// Moves every free vertex by a random vector of length up to `scale`.
+void jiggle(FoamMesh& m, std::mt19937& rng, double scale) {
+  std::normal_distribution<double> dir(0.0, 1.0);
+  std::uniform_real_distribution<double> len(0.0, 1.0);
+  for (Index v = 0; v < m.vertex_slots(); ++v) {
+    if (m.constrained(VertexId(v))) continue;
+    const Vec3 d(dir(rng), dir(rng), dir(rng));
+    m.position(VertexId(v)) += scale * len(rng) * d.normalized();
+  }
+}
+
+}  // namespace
+
+TEST(Limiter, HingesOfEveryOpeningAngleKeepTheClearance) {
+  // Pairs of triangles sharing an edge, opening from under a degree to flat, with corners over
+  // the hinge or beyond either end of it (obtuse angles), each far from the others. The far
+  // corners move by a fifth to twice the hinge's smallest non-sharing distance, so that pairs sit
+  // on both sides of the limit. Every non-sharing pair is then checked without culling.
+  std::mt19937 rng(21);
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  std::normal_distribution<double> dir(0.0, 1.0);
+  const double delta = 1e-4;
+  int limited = 0;
+  int near = 0;
+  for (int trial = 0; trial < 30; ++trial) {
+    FoamMesh m;
+    std::vector<double> reach;
+    for (int k = 0; k < 50; ++k) {
+      const Vec3 o(10.0 * k, 10.0 * trial, 0);
+      const double len = 0.5 + unit(rng);
+      const double phi = (0.5 + 179.5 * std::pow(unit(rng), 2)) * std::numbers::pi / 180;
+      const double sc = len * (3 * unit(rng) - 1), hc = 0.02 + unit(rng);
+      const double sd = len * (3 * unit(rng) - 1), hd = 0.02 + unit(rng);
+      const Vec3 pa = o, pb = o + Vec3(len, 0, 0), pc = o + Vec3(sc, hc, 0);
+      const Vec3 pd = o + Vec3(sd, hd * std::cos(phi), hd * std::sin(phi));
+      const Index a = m.add_vertex(pa).idx;
+      const Index b = m.add_vertex(pb).idx;
+      m.add_vertex(pc);
+      m.add_vertex(pd);
+      m.add_face({a, b, a + 2}, {1, 0});
+      m.add_face({a, b, a + 3}, {2, 1});
+      reach.push_back(std::min({tri_point_distance(pc, pa, pb, pd), tri_point_distance(pd, pa, pb, pc),
+                                seg_seg_distance(pb, pc, pa, pd), seg_seg_distance(pa, pc, pb, pd)}));
+    }
+    const std::vector<Vec3> before = snapshot(m);
+    for (Index v = 0; v < m.vertex_slots(); ++v) {
+      const double scale = (v % 4 < 2 ? 0.3 * unit(rng) : 0.2 + 1.8 * unit(rng)) * reach[v / 4];
+      m.position(VertexId(v)) += scale * Vec3(dir(rng), dir(rng), dir(rng)).normalized();
+    }
+    const LimiterReport rep = limit_displacements(m, before, delta, 1.0);
+    limited += rep.limited;
+    int n = 0;
+    EXPECT_EQ(unguarded_pairs(m, before, delta, &n), 0) << "trial " << trial;
+    near += n;
+  }
+  EXPECT_GT(limited, 100);
+  EXPECT_GT(near, 100);
+}
+
+TEST(Limiter, FansFoldedOverThemselvesKeepTheClearance) {
+  // Triangles around one vertex, sharing only it with all but their neighbours: fans turning
+  // through up to three half-turns (so that they fold over themselves) with corners at random
+  // heights, moved by up to half their size.
+  std::mt19937 rng(22);
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  const double delta = 1e-4;
+  int limited = 0;
+  int near = 0;
+  for (int trial = 0; trial < 8; ++trial) {
+    FoamMesh m;
+    for (int k = 0; k < 30; ++k) {
+      const Vec3 o(10.0 * k, 10.0 * trial, 0);
+      const int n = 3 + static_cast<int>(unit(rng) * 6);
+      const double turn = (0.8 + 2.2 * unit(rng)) * std::numbers::pi;
+      const Index a = m.add_vertex(o).idx;
+      std::vector<Index> rim;
+      for (int i = 0; i <= n; ++i) {
+        const double t = turn * (i + 0.3 * (unit(rng) - 0.5)) / n;
+        const double r = 0.5 + unit(rng);
+        rim.push_back(m.add_vertex(o + Vec3(r * std::cos(t), r * std::sin(t), 0.4 * (unit(rng) - 0.5))).idx);
+      }
+      for (int i = 0; i < n; ++i) m.add_face({a, rim[i], rim[i + 1]}, {i + 1, i});
+    }
+    const std::vector<Vec3> before = snapshot(m);
+    jiggle(m, rng, 0.5 * (trial + 1) / 8.0);
+    const LimiterReport rep = limit_displacements(m, before, delta, 1.0);
+    limited += rep.limited;
+    int n = 0;
+    EXPECT_EQ(unguarded_pairs(m, before, delta, &n), 0) << "trial " << trial;
+    near += n;
+  }
+  EXPECT_GT(limited, 20);
+  EXPECT_GT(near, 100);
+}
+
+TEST(Limiter, RoughSheetsFacingEachOtherKeepTheClearance) {
+  // A coarse and a fine crumpled sheet a little apart (no shared vertex anywhere), every vertex
+  // moving at random by up to about the gap: pairs between big and small triangles of the two
+  // sheets and within each crumpled sheet.
+  std::mt19937 rng(23);
+  std::uniform_real_distribution<double> unit(-0.5, 0.5);
+  const double delta = 1e-4;
+  int limited = 0;
+  int near = 0;
+  for (int trial = 0; trial < 8; ++trial) {
+    FoamMesh m;
+    add_sheet(m, 10, 1.0, 0.0, 0, 1);
+    add_sheet(m, 3, 1.0, 0.05, 2, 3, 0.03, 0.02);
+    for (Index v = 0; v < m.vertex_slots(); ++v) {
+      m.set_constrained(VertexId(v), false);
+      m.position(VertexId(v)) += Vec3(0.05 * unit(rng), 0.05 * unit(rng), 0.03 * unit(rng));
+    }
+    const std::vector<Vec3> before = snapshot(m);
+    jiggle(m, rng, 0.01 * (trial + 1));
+    const LimiterReport rep = limit_displacements(m, before, delta, 1.0);
+    limited += rep.limited;
+    int n = 0;
+    EXPECT_EQ(unguarded_pairs(m, before, delta, &n), 0) << "trial " << trial;
+    near += n;
+  }
+  EXPECT_GT(limited, 20);
+  EXPECT_GT(near, 100);
+}
+
+TEST(Limiter, StripStoppedAtItsFrontKeepsItsRearClearOfIt) {
+  // A strip sliding along itself by one and a half triangle sizes into a wall: the front
+  // vertices are stopped, so the rear ones, still moving, now close in on the front triangles
+  // (which share a vertex with theirs). The pairs around the stopped vertices must be judged by
+  // the shortened moves, not the uniform ones they had before.
+  FoamMesh m;
+  const int n = 6;
+  for (int i = 0; i <= n; ++i) {
+    m.add_vertex(Vec3(i, 0, 0));
+    m.add_vertex(Vec3(i, 1, 0.1 * i));
+  }
+  for (int i = 0; i < n; ++i) {
+    m.add_face({2 * i, 2 * i + 2, 2 * i + 3}, {1, 0});
+    m.add_face({2 * i, 2 * i + 3, 2 * i + 1}, {1, 0});
+  }
+  const Index w = m.vertex_slots();
+  m.add_vertex(Vec3(n + 0.3, -5, -5), Vec3::Zero(), true);
+  m.add_vertex(Vec3(n + 0.3, 5, -5), Vec3::Zero(), true);
+  m.add_vertex(Vec3(n + 0.3, 0, 5), Vec3::Zero(), true);
+  m.add_face({w, w + 1, w + 2}, {3, 2});
+  const std::vector<Vec3> before = snapshot(m);
+  for (Index v = 0; v < w; ++v) m.position(VertexId(v)).x() += 1.5;
+  const double delta = 1e-4;
+  const LimiterReport rep = limit_displacements(m, before, delta, 1.0);
+  EXPECT_GT(rep.limited, 4);
+  EXPECT_FALSE(crosses(m));
+  int near = 0;
+  EXPECT_EQ(unguarded_pairs(m, before, delta, &near), 0);
+}
+
+TEST(Limiter, CornerPushedThroughATriangleThatSharesOnlyAVertexIsStopped) {
+  // Triangles abc and ade share only a; b hangs just above ade and is pushed down through it.
+  FoamMesh m;
+  const Index a = m.add_vertex(Vec3(0, 0, 0), Vec3::Zero(), true).idx;
+  const Index d = m.add_vertex(Vec3(1, -0.5, 0), Vec3::Zero(), true).idx;
+  const Index e = m.add_vertex(Vec3(1, 0.5, 0), Vec3::Zero(), true).idx;
+  const Index b = m.add_vertex(Vec3(0.7, 0, 0.02)).idx;
+  const Index c = m.add_vertex(Vec3(0.2, 0.8, 0.5), Vec3::Zero(), true).idx;
+  m.add_face({a, d, e}, {1, 0});
+  m.add_face({a, b, c}, {2, 1});
+  const std::vector<Vec3> before = snapshot(m);
+  m.position(VertexId(b)).z() = -0.02;
+  ASSERT_TRUE(crosses(m));
+  const double delta = 1e-4;
+  const LimiterReport rep = limit_displacements(m, before, delta, 1.0);
+  EXPECT_EQ(rep.limited, 1);
+  EXPECT_FALSE(crosses(m));
+  EXPECT_GE(m.position(VertexId(b)).z(), delta * (1 - 1e-9));
+}
+
+TEST(Limiter, EdgeSweptAcrossTheOppositeEdgeOfAHingeIsStopped) {
+  // Triangles abc and abd share ab; c lies beyond a (not over abd), so only the edge bc can
+  // reach abd: lowering c swings bc down through the edge ad while c itself stays away from abd.
+  FoamMesh m;
+  const Index a = m.add_vertex(Vec3(0, 0, 0), Vec3::Zero(), true).idx;
+  const Index b = m.add_vertex(Vec3(1, 0, 0), Vec3::Zero(), true).idx;
+  const Index dd = m.add_vertex(Vec3(0, 1, 0), Vec3::Zero(), true).idx;
+  const Index c = m.add_vertex(Vec3(-0.5, 0.5, 0.3)).idx;
+  m.add_face({a, b, dd}, {1, 0});
+  m.add_face({a, b, c}, {2, 1});
+  const std::vector<Vec3> before = snapshot(m);
+  m.position(VertexId(c)).z() = -0.05;
+  const double delta = 1e-4;
+  const LimiterReport rep = limit_displacements(m, before, delta, 1.0);
+  EXPECT_EQ(rep.limited, 1);
+  // Where bc passes over x = 0 (the line of ad), it stays above the plane of abd.
+  const Vec3& q = m.position(VertexId(c));
+  const double t = 1.0 / (1.0 - q.x());  // fraction of the way from b to c at x = 0
+  EXPECT_GT(t * q.z(), delta * (1 - 1e-9));
+  int near = 0;
+  EXPECT_EQ(unguarded_pairs(m, before, delta, &near), 0);
+}
+
+TEST(Limiter, ResultDoesNotDependOnTheThreadCount) {
+  std::mt19937 rng(24);
+  FoamMesh start;
+  add_sheet(start, 10, 1.0, 0.0, 0, 1);
+  add_sheet(start, 10, 1.0, 0.02, 2, 3, 0.01, 0.01);
+  for (Index v = 0; v < start.vertex_slots(); ++v) start.set_constrained(VertexId(v), false);
+  const std::vector<Vec3> before = snapshot(start);
+  jiggle(start, rng, 0.05);
+  std::vector<Vec3> result[2];
+  LimiterReport rep[2];
+  for (int k = 0; k < 2; ++k) {
+    const tbb::global_control threads(tbb::global_control::max_allowed_parallelism, k == 0 ? 1 : 4);
+    FoamMesh m = start;
+    rep[k] = limit_displacements(m, before, 1e-4, 1.0);
+    result[k] = snapshot(m);
+  }
+  EXPECT_GT(rep[0].limited, 10);
+  EXPECT_EQ(rep[0].limited, rep[1].limited);
+  EXPECT_EQ(rep[0].candidates, rep[1].candidates);
+  EXPECT_EQ(result[0], result[1]);
 }

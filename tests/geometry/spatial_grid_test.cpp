@@ -1,0 +1,126 @@
+// The corner grid: every overlapping pair of boxes met exactly once, at every level of box size,
+// and every overlap of a query box found, against a sweep over all boxes.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <map>
+#include <mutex>
+#include <random>
+#include <utility>
+#include <vector>
+
+#include "geometry/spatial_grid.hpp"
+
+namespace plateau {
+namespace {
+
+using Pairs = std::vector<std::pair<Index, Index>>;
+
+/// Overlapping pairs (i < j) among the boxes `items`, by sorting on the lowest x.
+Pairs sweep_pairs(const std::vector<spatial::Box>& boxes, std::vector<Index> items) {
+  std::sort(items.begin(), items.end(), [&](Index a, Index b) { return boxes[a].lo.x() < boxes[b].lo.x(); });
+  Pairs out;
+  for (std::size_t s = 0; s < items.size(); ++s) {
+    for (std::size_t t = s + 1; t < items.size() && boxes[items[t]].lo.x() <= boxes[items[s]].hi.x(); ++t) {
+      if (spatial::boxes_overlap(boxes[items[s]], boxes[items[t]])) {
+        out.emplace_back(std::min(items[s], items[t]), std::max(items[s], items[t]));
+      }
+    }
+  }
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+/// Boxes of three very different sizes (so that the grid needs three levels), points, slabs,
+/// touching and repeated boxes, and one box around everything.
+std::vector<spatial::Box> mixed_boxes(std::mt19937& rng) {
+  std::uniform_real_distribution<double> where(0.0, 3.0);
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  std::vector<spatial::Box> boxes;
+  const auto add = [&](double size) {
+    spatial::Box b;
+    b.lo = Vec3(where(rng), where(rng), where(rng));
+    b.hi = b.lo + size * Vec3(unit(rng), unit(rng), unit(rng));
+    boxes.push_back(b);
+  };
+  for (int k = 0; k < 29000; ++k) add(0.05);
+  for (int k = 0; k < 700; ++k) add(0.5);
+  for (int k = 0; k < 300; ++k) add(2.0);
+  boxes.push_back({Vec3(-1, -1, -1), Vec3(4, 4, 4)});              // around everything
+  boxes.push_back({Vec3(1, 1, 1), Vec3(1, 1, 1)});                 // a point
+  boxes.push_back({Vec3(1, 1, 1), Vec3(1.02, 1, 1)});              // touching the point
+  boxes.push_back({Vec3(0.5, 0.5, 0.5), Vec3(0.52, 0.52, 0.52)});  // the same box twice
+  boxes.push_back({Vec3(0.5, 0.5, 0.5), Vec3(0.52, 0.52, 0.52)});
+  boxes.push_back({Vec3(0.52, 0.4, 0.4), Vec3(0.54, 0.6, 0.6)});  // sharing only a face with them
+  boxes.push_back({Vec3(0, 2, 0), Vec3(3, 2, 3)});                 // a slab of zero thickness
+  return boxes;
+}
+
+TEST(CornerGrid, EveryOverlappingPairIsVisitedExactlyOnceAtEveryLevel) {
+  std::mt19937 rng(11);
+  const std::vector<spatial::Box> boxes = mixed_boxes(rng);
+  // Register all but every seventh box: unregistered boxes must never be reported.
+  std::vector<Index> items;
+  for (Index i = 0; i < static_cast<Index>(boxes.size()); ++i) {
+    if (i % 7 != 3) items.push_back(i);
+  }
+  const spatial::CornerGrid grid(boxes, items);
+  EXPECT_EQ(grid.level_count(), 3u);
+  std::mutex m;
+  Pairs visited;
+  grid.for_each_pair([&](Index a, Index b) {
+    const std::lock_guard<std::mutex> lock(m);
+    visited.emplace_back(std::min(a, b), std::max(a, b));
+  });
+  std::sort(visited.begin(), visited.end());
+  const Pairs expected = sweep_pairs(boxes, items);
+  ASSERT_GT(expected.size(), 10000u);
+  EXPECT_EQ(std::adjacent_find(visited.begin(), visited.end()), visited.end()) << "a pair visited twice";
+  EXPECT_EQ(visited, expected);
+}
+
+TEST(CornerGrid, QueriesFindEveryOverlapOfAnyBox) {
+  std::mt19937 rng(12);
+  const std::vector<spatial::Box> boxes = mixed_boxes(rng);
+  std::vector<Index> items(boxes.size());
+  for (std::size_t i = 0; i < items.size(); ++i) items[i] = static_cast<Index>(i);
+  spatial::CornerGrid grid;
+  // A first, different content must leave nothing behind.
+  grid.rebuild(boxes, std::vector<Index>{0, 1, 2});
+  grid.rebuild(boxes, items);
+  std::uniform_real_distribution<double> where(-2.0, 5.0);
+  std::uniform_real_distribution<double> size(0.0, 1.5);
+  for (int q = 0; q < 200; ++q) {
+    spatial::Box box;
+    box.lo = Vec3(where(rng), where(rng), where(rng));
+    box.hi = box.lo + Vec3(size(rng), size(rng), size(rng));
+    if (q == 0) box = {Vec3(-10, -10, -10), Vec3(-9, -9, -9)};  // off the grid entirely
+    if (q == 1) box = {Vec3(-10, -10, -10), Vec3(10, 10, 10)};  // over all of it
+    std::vector<Index> found;
+    grid.for_each_overlap(box, [&](Index a) { found.push_back(a); });
+    std::sort(found.begin(), found.end());
+    std::vector<Index> expected;
+    for (const Index i : items) {
+      if (spatial::boxes_overlap(boxes[i], box)) expected.push_back(i);
+    }
+    ASSERT_EQ(found, expected) << "query " << q;
+  }
+}
+
+TEST(CornerGrid, EmptyAndSingleContents) {
+  const std::vector<spatial::Box> boxes = {{Vec3(0, 0, 0), Vec3(1, 1, 1)}};
+  spatial::CornerGrid grid(boxes, std::vector<Index>{});
+  EXPECT_EQ(grid.level_count(), 0u);
+  int calls = 0;
+  grid.for_each_pair([&](Index, Index) { ++calls; });
+  grid.for_each_overlap(boxes[0], [&](Index) { ++calls; });
+  EXPECT_EQ(calls, 0);
+  grid.rebuild(boxes, std::vector<Index>{0});
+  grid.for_each_pair([&](Index, Index) { ++calls; });
+  EXPECT_EQ(calls, 0);
+  grid.for_each_overlap(boxes[0], [&](Index a) { calls += a == 0 ? 1 : 100; });
+  EXPECT_EQ(calls, 1);
+}
+
+}  // namespace
+}  // namespace plateau
