@@ -88,7 +88,8 @@ struct PlateauAngles {
   /// measured between the in-plane conormals of the incident triangles (sum 360 per edge).
   std::vector<double> triple_angles_deg;
   /// For each quad vertex with exactly four incident border edges, the six angles between the
-  /// border directions.
+  /// border tangents (curve_end_tangent through the border's first two vertices; the first
+  /// edge's direction where the border ends there).
   std::vector<double> quad_angles_deg;
   double triple_rms_deg = 0;  ///< RMS of (angle - 120)
   double quad_rms_deg = 0;    ///< RMS of (angle - acos(-1/3))
@@ -99,6 +100,11 @@ struct PlateauAngles {
 /// Plateau's laws do not hold.
 PlateauAngles measure_plateau_angles(const FoamMesh& mesh, const EdgeList& edges,
                                      bool skip_constrained = true);
+
+/// Unit tangent at p0 of the curve through p0, p1, p2 (in that order): the derivative of their
+/// chord-length quadratic, so its error is O(h²) in the spacing where the chord's is O(h). Falls
+/// back to the chord direction for coincident points or a hairpin.
+Vec3 curve_end_tangent(const Vec3& p0, const Vec3& p1, const Vec3& p2);
 
 /// The unit vector in the plane of `tri` perpendicular to edge (a, b), pointing into the triangle.
 Vec3 edge_conormal(const FoamMesh& mesh, const Tri& tri, Index a, Index b);

@@ -260,6 +260,21 @@ std::vector<FaceAroundEdge> sort_faces_around_edge(const FoamMesh& mesh, Index a
   return out;
 }
 
+Vec3 curve_end_tangent(const Vec3& p0, const Vec3& p1, const Vec3& p2) {
+  // Derivative at p0 of the quadratic through the three points, parametrised by chord length:
+  // second-order accurate where the chord p1 - p0 alone is first-order.
+  const double t1 = (p1 - p0).norm();
+  const double t2 = t1 + (p2 - p1).norm();
+  if (!(t1 > 0) || !(t2 > t1)) return (p1 - p0).normalized();
+  const double w1 = t2 / (t1 * (t2 - t1));
+  const double w2 = -t1 / (t2 * (t2 - t1));
+  const Vec3 d = w1 * (p1 - p0) + w2 * (p2 - p0);
+  const double len = d.norm();
+  // A hairpin (p2 folded back onto p0) has no meaningful fit: fall back to the chord.
+  if (!(len > 0) || d.dot(p1 - p0) <= 0) return (p1 - p0).normalized();
+  return d / len;
+}
+
 PlateauAngles measure_plateau_angles(const FoamMesh& mesh, const EdgeList& edges, bool skip_constrained) {
   PlateauAngles out;
   constexpr double kDeg = 180.0 / std::numbers::pi;
@@ -293,7 +308,21 @@ PlateauAngles measure_plateau_angles(const FoamMesh& mesh, const EdgeList& edges
     if (skip_constrained && mesh.constrained(v)) continue;
     if (classify_vertex(mesh, v) != VertexClass::Quad) continue;
     std::array<Vec3, 4> dir;
-    for (int k = 0; k < 4; ++k) dir[static_cast<std::size_t>(k)] = (mesh.position(VertexId(nb[static_cast<std::size_t>(k)])) - mesh.position(v)).normalized();
+    for (std::size_t k = 0; k < 4; ++k) {
+      // The border's second vertex, when the border goes on past its first one as a plain
+      // triple curve (two border neighbours, free, not itself a quad point).
+      const Index n1 = nb[k];
+      const auto& nb1 = border_neighbors[static_cast<std::size_t>(n1)];
+      const bool goes_on = nb1.size() == 2 && !mesh.constrained(VertexId(n1)) && nb1[0] != nb1[1];
+      const Vec3& p0 = mesh.position(v);
+      const Vec3& p1 = mesh.position(VertexId(n1));
+      if (goes_on) {
+        const Index n2 = nb1[0] == v.idx ? nb1[1] : nb1[0];
+        dir[k] = curve_end_tangent(p0, p1, mesh.position(VertexId(n2)));
+      } else {
+        dir[k] = (p1 - p0).normalized();
+      }
+    }
     for (int i = 0; i < 4; ++i) {
       for (int j = i + 1; j < 4; ++j) {
         const double c = std::clamp(dir[static_cast<std::size_t>(i)].dot(dir[static_cast<std::size_t>(j)]), -1.0, 1.0);

@@ -48,10 +48,14 @@ TEST(Acceptance, CatenoidArea) {
   EXPECT_NEAR(s["total_area"].get<double>(), exact, 2e-3 * exact);
 }
 
-TEST(Acceptance, CubeFrameKeepsItsBubble) {
+TEST(Acceptance, CubeFrameMeetsPlateausLaws) {
   const json s = run_scene("cube_frame");
   EXPECT_LE(s["max_volume_drift"].get<double>(), 1e-4);
   EXPECT_EQ(s["quad_junction_vertices"].get<int>(), 8);
+  // The paper's figures for this scene (Table 2): 0.60° and 0.67°.
+  EXPECT_LE(s["triple_angle_rms_deg"].get<double>(), 0.6);
+  EXPECT_LE(s["quad_angle_rms_deg"].get<double>(), 0.67);
+  EXPECT_TRUE(s["intersection_free"].get<bool>());
 }
 
 TEST(Acceptance, VolumeControlMeetsTheNewTargets) {

@@ -163,3 +163,19 @@ TEST(PlateauAngles, CubeFrameStartHasKnownQuadError) {
   EXPECT_NEAR(a.quad_rms_deg, expect, 1e-9);
   EXPECT_EQ(count_junctions(m, build_edges(m)).quad_vertices, 8);
 }
+
+TEST(PlateauAngles, BorderTangentIsSecondOrderOnAnArc) {
+  // Unit circle through (1,0,0) with tangent (0,1,0) there; samples at arc steps h and 1.5 h.
+  auto error_deg = [](double h) {
+    const auto on = [](double t) { return Vec3(std::cos(t), std::sin(t), 0); };
+    const Vec3 t = curve_end_tangent(on(0), on(h), on(2.5 * h));
+    return std::acos(std::clamp(t.y(), -1.0, 1.0)) * 180 / std::numbers::pi;
+  };
+  // The chord alone is off by h/2 rad (2.86° at h = 0.1); the quadratic fit by 0.018°.
+  EXPECT_LT(error_deg(0.1), 0.02);
+  EXPECT_GT(error_deg(0.1) / error_deg(0.05), 3.9);  // at least second order
+  // Coincident points fall back to the chord.
+  const Vec3 a(0, 0, 0);
+  const Vec3 b(1, 0, 0);
+  EXPECT_NEAR((curve_end_tangent(a, b, b) - Vec3(1, 0, 0)).norm(), 0.0, 1e-15);
+}
