@@ -8,6 +8,8 @@
 #include <Eigen/Dense>
 #include <Eigen/Sparse>
 #include <Eigen/SparseCholesky>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
 
 #include <algorithm>
 #include <cmath>
@@ -174,70 +176,139 @@ Vec3 least_squares_displacement(const std::vector<Sheet>& sheets, const std::vec
   return out;
 }
 
-/// Per-vertex volume gradients ∂V_r/∂x_i = (1/3) Σ ± A_f n̂_f over the faces of i bounding r
-/// (+ when r is the face's back), for every region r at the vertex.
-struct VolumeGradient {
-  Label region;
-  Vec3 g;
+/// The constraint-gradient correction's arrays, kept across the passes of one call.
+struct GradientScratch {
+  /// Per face, (1/3) of its area vector (= (1/6) the twice-area normal): the face's share of
+  /// ∂V/∂x at each of its corners for its back region (negated for its front).
+  std::vector<Vec3> face_share;
+  /// Per vertex, the closed regions at it with ∂V_r/∂x_i: entries flat[offset[v] .. offset[v+1]),
+  /// in the order the regions are first met around v (backs before fronts, face by face). The
+  /// offsets are computed once per call (the passes change positions only).
+  std::vector<Index> offset;
+  std::vector<std::pair<Index, Vec3>> flat;
 };
 
-void vertex_volume_gradients(const FoamMesh& mesh, VertexId v, std::vector<VolumeGradient>& out) {
-  out.clear();
-  auto add = [&](Label r, const Vec3& g) {
-    auto it = std::find_if(out.begin(), out.end(), [&](const VolumeGradient& x) { return x.region == r; });
-    if (it == out.end()) out.push_back({r, g});
-    else it->g += g;
+/// Vertices per task of the parallel loops below (fixed, so that nothing depends on the threads).
+constexpr Index kVertexGrain = 2048;
+
+/// Fills s.offset and s.flat: per-vertex volume gradients ∂V_r/∂x_i = (1/3) Σ ± A_f n̂_f over the
+/// faces of i bounding r (+ when r is the face's back), for every closed region r (row[r] >= 0)
+/// at every free vertex with positive mass.
+void vertex_volume_gradients(const FoamMesh& mesh, const std::vector<Index>& row, const std::vector<double>& mass,
+                             GradientScratch& s) {
+  const Index nv = mesh.vertex_slots();
+  const Index nf = mesh.face_slots();
+  const Label nr = static_cast<Label>(row.size());
+  const auto pos = mesh.positions();
+  const auto tris = mesh.triangles();
+  const auto labels = mesh.face_labels();
+  const auto row_of = [&](Label l) -> Index { return l >= 0 && l < nr ? row[static_cast<std::size_t>(l)] : -1; };
+  const auto used = [&](Index v) {
+    return mesh.alive(VertexId(v)) && !mesh.constrained(VertexId(v)) && mass[static_cast<std::size_t>(v)] > 0;
   };
-  for (Index f : mesh.vertex_faces(v)) {
-    const Tri& t = mesh.tri(FaceId(f));
-    // (1/3) area vector = (1/6) twice-area normal.
-    const Vec3 n = triangle_area_normal(mesh.position(VertexId(t[0])), mesh.position(VertexId(t[1])),
-                                        mesh.position(VertexId(t[2]))) / 6.0;
-    const FaceLabels l = mesh.labels(FaceId(f));
-    add(l.back, n);
-    add(l.front, -n);
+  s.face_share.resize(static_cast<std::size_t>(nf));
+  tbb::parallel_for(tbb::blocked_range<Index>(0, nf, 2 * kVertexGrain), [&](const tbb::blocked_range<Index>& r) {
+    for (Index f = r.begin(); f < r.end(); ++f) {
+      if (!mesh.alive(FaceId(f))) continue;
+      const Tri& t = tris[static_cast<std::size_t>(f)];
+      s.face_share[static_cast<std::size_t>(f)] =
+          triangle_area_normal(pos[static_cast<std::size_t>(t[0])], pos[static_cast<std::size_t>(t[1])],
+                               pos[static_cast<std::size_t>(t[2])]) / 6.0;
+    }
+  });
+  // The layout depends on the connectivity and the masses only: counted (labels only) in the
+  // first pass of a call, kept for the others.
+  if (s.offset.size() != static_cast<std::size_t>(nv) + 1) {
+    s.offset.assign(static_cast<std::size_t>(nv) + 1, 0);
+    tbb::parallel_for(tbb::blocked_range<Index>(0, nv, kVertexGrain), [&](const tbb::blocked_range<Index>& r) {
+      std::vector<Index> seen;
+      for (Index v = r.begin(); v < r.end(); ++v) {
+        if (!used(v)) continue;
+        seen.clear();
+        for (Index f : mesh.vertex_faces(VertexId(v))) {
+          const FaceLabels l = labels[static_cast<std::size_t>(f)];
+          for (const Index k : {row_of(l.back), row_of(l.front)}) {
+            if (k >= 0 && std::find(seen.begin(), seen.end(), k) == seen.end()) seen.push_back(k);
+          }
+        }
+        s.offset[static_cast<std::size_t>(v) + 1] = static_cast<Index>(seen.size());
+      }
+    });
+    for (Index v = 0; v < nv; ++v) s.offset[static_cast<std::size_t>(v) + 1] += s.offset[static_cast<std::size_t>(v)];
   }
+  s.flat.resize(static_cast<std::size_t>(s.offset[static_cast<std::size_t>(nv)]));
+  tbb::parallel_for(tbb::blocked_range<Index>(0, nv, kVertexGrain), [&](const tbb::blocked_range<Index>& r) {
+    for (Index v = r.begin(); v < r.end(); ++v) {
+      const auto first = s.flat.begin() + s.offset[static_cast<std::size_t>(v)];
+      auto end = first;
+      if (first == s.flat.begin() + s.offset[static_cast<std::size_t>(v) + 1]) continue;
+      const auto add = [&](Index k, const Vec3& g) {
+        if (k < 0) return;
+        auto it = std::find_if(first, end, [&](const auto& x) { return x.first == k; });
+        if (it == end) *end++ = {k, g};
+        else it->second += g;
+      };
+      for (Index f : mesh.vertex_faces(VertexId(v))) {
+        const FaceLabels l = labels[static_cast<std::size_t>(f)];
+        const Vec3& g = s.face_share[static_cast<std::size_t>(f)];
+        add(row_of(l.back), g);
+        add(row_of(l.front), -g);
+      }
+    }
+  });
 }
 
 /// The constraint-gradient correction: Δx_i = Σ_r λ_r ∂V_r/∂x_i / m_i with J M⁻¹ Jᵀ λ = ΔV, the
 /// mass-weighted least-norm displacement that meets every target to first order. Its fixed point
 /// is exactly the discrete constrained minimum (∇A = Σ λ ∇V), at junctions too.
 void gradient_correction(const FoamMesh& mesh, const std::vector<double>& vols, const std::vector<double>& mass,
-                         std::vector<Vec3>& disp) {
+                         GradientScratch& scratch, std::vector<Vec3>& disp) {
   const RegionTable& regions = mesh.regions();
   const Label nr = static_cast<Label>(vols.size());
   const auto [row, closed] = closed_rows(regions, nr);
-  // Each vertex's gradients, computed once: (row, ∂V/∂x) in a flat array with offsets.
   const Index nv = mesh.vertex_slots();
-  std::vector<std::pair<Index, Vec3>> flat;
-  std::vector<Index> offset(nv + 1, 0);
-  std::vector<VolumeGradient> grads;
-  for (Index v = 0; v < nv; ++v) {
-    offset[v] = static_cast<Index>(flat.size());
-    if (!mesh.alive(VertexId(v)) || mesh.constrained(VertexId(v)) || !(mass[v] > 0)) continue;
-    vertex_volume_gradients(mesh, VertexId(v), grads);
-    for (const auto& g : grads) {
-      const Index r = g.region < nr ? row[g.region] : -1;
-      if (r >= 0) flat.emplace_back(r, g.g);
-    }
-  }
-  offset[nv] = static_cast<Index>(flat.size());
+  vertex_volume_gradients(mesh, row, mass, scratch);
+  const auto& offset = scratch.offset;
+  const auto& flat = scratch.flat;
+  // J M⁻¹ Jᵀ, one entry per (row, column) pair, summed over the vertices in index order (as a
+  // list of every vertex's contributions would be summed): the same sums for any thread count.
+  const auto k = static_cast<Index>(closed.size());
+  std::vector<std::vector<std::pair<Index, std::size_t>>> slot_of(static_cast<std::size_t>(k));
   std::vector<Eigen::Triplet<double>> trip;
+  std::vector<double> value;
   for (Index v = 0; v < nv; ++v) {
-    for (Index i = offset[v]; i < offset[v + 1]; ++i) {
-      for (Index j = offset[v]; j < offset[v + 1]; ++j) {
-        trip.emplace_back(flat[i].first, flat[j].first, flat[i].second.dot(flat[j].second) / mass[v]);
+    const auto b = static_cast<std::size_t>(offset[static_cast<std::size_t>(v)]);
+    const auto e = static_cast<std::size_t>(offset[static_cast<std::size_t>(v) + 1]);
+    for (std::size_t i = b; i < e; ++i) {
+      auto& cols = slot_of[static_cast<std::size_t>(flat[i].first)];
+      for (std::size_t j = b; j < e; ++j) {
+        const double x = flat[i].second.dot(flat[j].second) / mass[static_cast<std::size_t>(v)];
+        auto it = std::find_if(cols.begin(), cols.end(), [&](const auto& c) { return c.first == flat[j].first; });
+        if (it == cols.end()) {
+          cols.emplace_back(flat[j].first, value.size());
+          trip.emplace_back(flat[i].first, flat[j].first, 0.0);
+          value.push_back(x);
+        } else {
+          value[it->second] += x;
+        }
       }
     }
   }
+  for (std::size_t t = 0; t < trip.size(); ++t) trip[t] = {trip[t].row(), trip[t].col(), value[t]};
   const Eigen::VectorXd lambda = solve_region_system(mesh, closed, vols, trip);
-  std::fill(disp.begin(), disp.end(), Vec3::Zero());
-  for (Index v = 0; v < nv; ++v) {
-    if (offset[v] == offset[v + 1]) continue;
-    Vec3 d = Vec3::Zero();
-    for (Index i = offset[v]; i < offset[v + 1]; ++i) d += lambda[flat[i].first] * flat[i].second;
-    disp[v] = d / mass[v];
-  }
+  tbb::parallel_for(tbb::blocked_range<Index>(0, nv, kVertexGrain), [&](const tbb::blocked_range<Index>& r) {
+    for (Index v = r.begin(); v < r.end(); ++v) {
+      const auto b = static_cast<std::size_t>(offset[static_cast<std::size_t>(v)]);
+      const auto e = static_cast<std::size_t>(offset[static_cast<std::size_t>(v) + 1]);
+      if (b == e) {
+        disp[static_cast<std::size_t>(v)] = Vec3::Zero();
+        continue;
+      }
+      Vec3 d = Vec3::Zero();
+      for (std::size_t i = b; i < e; ++i) d += lambda[flat[i].first] * flat[i].second;
+      disp[static_cast<std::size_t>(v)] = d / mass[static_cast<std::size_t>(v)];
+    }
+  });
 }
 
 }  // namespace
@@ -254,9 +325,10 @@ double correct_volumes(FoamMesh& mesh, const FlowSettings& settings, double dt) 
   const std::vector<double> mass = settings.junction_rule == JunctionRule::ConstraintGradient
                                        ? lumped_masses(mesh)
                                        : std::vector<double>{};
+  GradientScratch scratch;
   for (int pass = 0; pass < settings.volume_iterations && err > settings.volume_tolerance; ++pass) {
     if (settings.junction_rule == JunctionRule::ConstraintGradient) {
-      gradient_correction(mesh, vols, mass, disp);
+      gradient_correction(mesh, vols, mass, scratch, disp);
     } else {
     const std::vector<double> d = solve_pressures(mesh, vols);
     std::fill(disp.begin(), disp.end(), Vec3::Zero());
@@ -302,11 +374,13 @@ double correct_volumes(FoamMesh& mesh, const FlowSettings& settings, double dt) 
     }
     auto pos = mesh.positions();
     auto vel = mesh.velocities();
-    for (Index v = 0; v < nv; ++v) {
-      if (!mesh.alive(VertexId(v)) || mesh.constrained(VertexId(v))) continue;
-      pos[v] += disp[v];
-      if (dt > 0) vel[v] += disp[v] / dt;
-    }
+    tbb::parallel_for(tbb::blocked_range<Index>(0, nv, kVertexGrain), [&](const tbb::blocked_range<Index>& r) {
+      for (Index v = r.begin(); v < r.end(); ++v) {
+        if (!mesh.alive(VertexId(v)) || mesh.constrained(VertexId(v))) continue;
+        pos[v] += disp[v];
+        if (dt > 0) vel[v] += disp[v] / dt;
+      }
+    });
     vols = region_volumes(mesh);
     err = relative_error(mesh, vols);
   }

@@ -1,6 +1,7 @@
 #include "plateau/mesh.hpp"
 
 #include <algorithm>
+#include <numeric>
 #include <sstream>
 
 #include "plateau/error.hpp"
@@ -76,6 +77,15 @@ void FoamMesh::flip_orientation(FaceId f) {
 
 CompactionMap FoamMesh::compact() {
   CompactionMap map;
+  if (!has_tombstones()) {
+    // Nothing to sweep, and every face list is already in ascending face order (faces are
+    // appended in index order; only a removal reorders a list): the sweep would change nothing.
+    map.vertex.resize(pos_.size());
+    map.face.resize(tris_.size());
+    std::iota(map.vertex.begin(), map.vertex.end(), Index(0));
+    std::iota(map.face.begin(), map.face.end(), Index(0));
+    return map;
+  }
   map.vertex.assign(pos_.size(), kInvalidIndex);
   map.face.assign(tris_.size(), kInvalidIndex);
   Index nv = 0;
@@ -87,6 +97,8 @@ CompactionMap FoamMesh::compact() {
     vel_[j] = vel_[i];
     constrained_[j] = constrained_[i];
     for (auto& [name, values] : attrs_) values[j] = values[i];
+    // The face lists keep their storage: refilled below without allocating anew.
+    if (j != i) std::swap(vfaces_[j], vfaces_[i]);
     ++nv;
   }
   Index nf = 0;
@@ -110,7 +122,8 @@ CompactionMap FoamMesh::compact() {
   tris_.resize(nfs);
   labels_.resize(nfs);
   face_alive_.assign(nfs, 1);
-  vfaces_.assign(nvs, {});
+  vfaces_.resize(nvs);
+  for (auto& list : vfaces_) list.clear();
   for (Index f = 0; f < nf; ++f) {
     for (Index v : tris_[static_cast<std::size_t>(f)]) vfaces_[static_cast<std::size_t>(v)].push_back(f);
   }

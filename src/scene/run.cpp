@@ -93,6 +93,9 @@ class Driver {
   std::int64_t row_substeps_ = 0;
   Timings timings_;
   Clock::time_point start_ = Clock::now();
+  /// The mesh before the step in progress, restored if the step fails. Kept from step to step so
+  /// that the copy reuses its arrays (every vertex's face list) instead of allocating them anew.
+  FoamMesh previous_;
 };
 
 void Driver::prepare_directory(bool fresh) {
@@ -280,7 +283,7 @@ RunResult Driver::go(bool fresh) {
       break;
     }
     const auto t0 = Clock::now();
-    FoamMesh previous = st_.mesh;
+    previous_ = st_.mesh;
     const std::vector<VolumeRamp> previous_ramps = st_.ramps;
     TrackerReport tr;
     StepReport fr;
@@ -303,7 +306,7 @@ RunResult Driver::go(bool fresh) {
     }
     if (!diagnosis.empty()) {
       diagnosis = "step " + std::to_string(st_.step + 1) + ": " + diagnosis;
-      st_.mesh = std::move(previous);
+      st_.mesh = std::move(previous_);
       st_.ramps = previous_ramps;
       status = RunStatus::Failed;
       break;
