@@ -5,6 +5,7 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <limits>
@@ -25,6 +26,41 @@ double ms_since(Clock::time_point t0) {
 }
 
 double beta_of(const FlowSettings& s) { return 2.0 * s.surface_tension; }
+
+/// The mean edge length, as mean_edge_length() gives it (the lengths summed in the order of
+/// build_edges()), without building the edge list: fixed blocks of vertices collect the lengths
+/// of their edges to higher neighbours in parallel, and the sum runs over them in order.
+double mean_edge_length_of(const FoamMesh& mesh) {
+  const Index nv = mesh.vertex_slots();
+  const auto pos = mesh.positions();
+  const auto tris = mesh.triangles();
+  constexpr Index kBlock = 4096;
+  const Index nblocks = (nv + kBlock - 1) / kBlock;
+  std::vector<std::vector<double>> lengths(static_cast<std::size_t>(nblocks));
+  tbb::parallel_for(Index(0), nblocks, [&](Index blk) {
+    std::vector<double>& out = lengths[static_cast<std::size_t>(blk)];
+    std::vector<Index> higher;
+    for (Index a = blk * kBlock; a < std::min(nv, (blk + 1) * kBlock); ++a) {
+      if (!mesh.alive(VertexId(a))) continue;
+      higher.clear();
+      for (Index f : mesh.vertex_faces(VertexId(a))) {
+        for (Index b : tris[static_cast<std::size_t>(f)]) {
+          if (b > a) higher.push_back(b);
+        }
+      }
+      std::sort(higher.begin(), higher.end());
+      higher.erase(std::unique(higher.begin(), higher.end()), higher.end());
+      for (Index b : higher) out.push_back((pos[static_cast<std::size_t>(a)] - pos[static_cast<std::size_t>(b)]).norm());
+    }
+  });
+  double sum = 0;
+  std::size_t count = 0;
+  for (const auto& block : lengths) {
+    for (double len : block) sum += len;
+    count += block.size();
+  }
+  return count > 0 ? sum / static_cast<double>(count) : 0.0;
+}
 
 }  // namespace
 
@@ -133,7 +169,7 @@ StepReport flow_step(FoamMesh& mesh, const FlowSettings& s, const std::function<
   const double h = s.dt / n;
   const double beta = 2.0 * s.surface_tension;
   const double damp = std::pow(s.damping, 1.0 / n);
-  const double delta = s.clearance > 0 ? s.clearance : 1e-3 * mean_edge_length(mesh);
+  const double delta = s.clearance > 0 ? s.clearance : 1e-3 * mean_edge_length_of(mesh);
   std::vector<Vec3> before;
   rep.timings.other += ms_since(t_start);
   for (int sub = 0; sub < n; ++sub) {
