@@ -19,7 +19,7 @@ static_assert(std::endian::native == std::endian::little,
               "checkpoints assume a little-endian host");
 
 constexpr char kMagic[8] = {'P', 'L', 'A', 'T', 'C', 'K', 'P', 'T'};
-constexpr std::uint32_t kVersion = 4;
+constexpr std::uint32_t kVersion = 5;
 
 std::uint64_t fnv1a(std::string_view bytes) {
   std::uint64_t h = 1469598103934665603ull;
@@ -118,6 +118,10 @@ void put_tracker_settings(Writer& w, const TrackerSettings& s) {
   w.put<std::uint8_t>(s.topology_changes);
   w.put<std::uint8_t>(s.t1);
   w.put(s.merge_distance);
+  w.put(s.patch_distance);
+  w.put(s.pinch_length);
+  w.put(s.t1_distance);
+  w.put(s.t1_collapse);
 }
 
 TrackerSettings get_tracker_settings(Reader& r) {
@@ -141,6 +145,10 @@ TrackerSettings get_tracker_settings(Reader& r) {
   s.topology_changes = r.get<std::uint8_t>() != 0;
   s.t1 = r.get<std::uint8_t>() != 0;
   s.merge_distance = r.get<double>();
+  s.patch_distance = r.get<double>();
+  s.pinch_length = r.get<double>();
+  s.t1_distance = r.get<double>();
+  s.t1_collapse = r.get<double>();
   return s;
 }
 

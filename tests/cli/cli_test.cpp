@@ -448,6 +448,24 @@ TEST(CliRun, ResumedRunEqualsStraightRun) {
     EXPECT_LT(std::stoll(ra[i - 1].at("step")), std::stoll(ra[i].at("step")));
 }
 
+TEST(CliRun, ResumedTopologyRunEqualsStraightRun) {
+  // Two bubbles that touch and merge after the checkpoint: the tracker's resolved distances
+  // (merge, patch, pinch, T1) must come back from the checkpoint for the merge to be the same.
+  TempDir dir;
+  const fs::path a = dir.path() / "a";
+  const fs::path b = dir.path() / "b";
+  const std::string scene =
+      "run two_bubbles --set mesh.resolution=6 --set mesh.gap=0.3 --set output.every=5 --quiet";
+  ASSERT_EQ(cli(dir, scene + " --steps 10 --out " + quote(a)).code, 0);
+  const CliResult resumed = cli(dir, "run --resume " + quote(a) + " --steps 30 --quiet");
+  ASSERT_EQ(resumed.code, 0) << resumed.err;
+  ASSERT_EQ(cli(dir, scene + " --steps 30 --out " + quote(b)).code, 0);
+  const json sa = read_json(a / "summary.json");
+  const json sb = read_json(b / "summary.json");
+  EXPECT_EQ(sb["topology_events"]["merges"].get<int>(), 1);
+  expect_same_physics(sa, sb);
+}
+
 TEST(CliRun, FailedRunExitsOneAndKeepsTheLastGoodState) {
   TempDir dir;
   const fs::path out = dir.path() / "out";

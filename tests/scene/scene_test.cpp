@@ -364,6 +364,13 @@ TEST(Checkpoint, RoundTripIsExact) {
   s.step = 42;
   s.time = 0.42;
   s.tracker.edge_length = 0.3;
+  s.tracker.merge_distance = 0.03;
+  s.tracker.patch_distance = 0.075;
+  s.tracker.pinch_length = 0.45;
+  s.tracker.t1_distance = 0.06;
+  s.tracker.t1_collapse = 0.031;
+  s.tracker.junction_edge_ratio = 0.25;
+  s.tracker.junction_refine_from_step = 150;
   s.ramps.push_back({1, 2.0, 3.0, 40, 5});
   s.tracker_totals.merges = 3;
   s.substeps_total = 77;
@@ -377,6 +384,14 @@ TEST(Checkpoint, RoundTripIsExact) {
   EXPECT_EQ(t.step, 42);
   EXPECT_EQ(t.time, 0.42);
   EXPECT_EQ(t.tracker.edge_length, 0.3);
+  // Every resolved distance comes back: a resumed run must track exactly as the straight one.
+  EXPECT_EQ(t.tracker.merge_distance, 0.03);
+  EXPECT_EQ(t.tracker.patch_distance, 0.075);
+  EXPECT_EQ(t.tracker.pinch_length, 0.45);
+  EXPECT_EQ(t.tracker.t1_distance, 0.06);
+  EXPECT_EQ(t.tracker.t1_collapse, 0.031);
+  EXPECT_EQ(t.tracker.junction_edge_ratio, 0.25);
+  EXPECT_EQ(t.tracker.junction_refine_from_step, 150);
   ASSERT_EQ(t.ramps.size(), 1u);
   EXPECT_EQ(t.ramps[0].over_steps, 5);
   EXPECT_EQ(t.tracker_totals.merges, 3);
