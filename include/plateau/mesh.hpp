@@ -99,7 +99,10 @@ class FoamMesh {
 
   // ---- adjacency -------------------------------------------------------------------------
   /// Live faces incident to v (unordered).
-  [[nodiscard]] std::span<const Index> vertex_faces(VertexId v) const { return vfaces_[v.idx]; }
+  [[nodiscard]] std::span<const Index> vertex_faces(VertexId v) const {
+    const FaceList& l = vfaces_[static_cast<std::size_t>(v.idx)];
+    return {fpool_.data() + l.start, static_cast<std::size_t>(l.count)};
+  }
   /// Live faces that contain both a and b (the faces of edge ab), in index order.
   [[nodiscard]] std::vector<FaceId> edge_faces(VertexId a, VertexId b) const;
   /// Distinct neighbours of v through its faces, in index order.
@@ -131,12 +134,28 @@ class FoamMesh {
 
  private:
   void unlink_face(Index f);
+  void link_face(Index v, Index f);
+  /// Lays every vertex's face list out again in vertex order, each in ascending face order with
+  /// a little room to grow (from tris_, which must hold live, current faces only).
+  void pack_adjacency();
+
+  /// Vertex v's faces are fpool_[start, start + count), with room for `capacity`. A full list
+  /// moves to the end of the pool with twice the room; compact() packs the pool again, so the
+  /// lists of neighbouring vertices sit together in memory (and a copy of the mesh is a few
+  /// contiguous arrays).
+  struct FaceList {
+    std::size_t start = 0;
+    Index count = 0;
+    Index capacity = 0;
+  };
 
   std::vector<Vec3> pos_;
   std::vector<Vec3> vel_;
   std::vector<std::uint8_t> constrained_;
   std::vector<std::uint8_t> vertex_alive_;
-  std::vector<std::vector<Index>> vfaces_;
+  std::vector<FaceList> vfaces_;
+  std::vector<Index> fpool_;
+  bool adjacency_packed_ = true;  ///< no list has moved or grown since the last packing
   std::map<std::string, std::vector<double>> attrs_;
 
   std::vector<Tri> tris_;

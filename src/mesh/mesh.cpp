@@ -14,7 +14,7 @@ VertexId FoamMesh::add_vertex(const Vec3& position, const Vec3& velocity, bool c
   vel_.push_back(velocity);
   constrained_.push_back(constrained ? 1 : 0);
   vertex_alive_.push_back(1);
-  vfaces_.emplace_back();
+  vfaces_.push_back({fpool_.size(), 0, 0});
   for (auto& [name, values] : attrs_) values.push_back(0.0);
   return VertexId(static_cast<Index>(pos_.size()) - 1);
 }
@@ -37,20 +37,73 @@ FaceId FoamMesh::add_face(const Tri& vertices, FaceLabels labels) {
   tris_.push_back(vertices);
   labels_.push_back(labels);
   face_alive_.push_back(1);
-  for (Index v : vertices) vfaces_[static_cast<std::size_t>(v)].push_back(f);
+  for (Index v : vertices) link_face(v, f);
   if (labels.front >= 0) regions_.ensure(labels.front);
   if (labels.back >= 0) regions_.ensure(labels.back);
   return FaceId(f);
 }
 
+void FoamMesh::link_face(Index v, Index f) {
+  FaceList& l = vfaces_[static_cast<std::size_t>(v)];
+  if (l.count == l.capacity) {
+    const Index capacity = std::max<Index>(8, 2 * l.capacity);
+    if (l.start + static_cast<std::size_t>(l.capacity) == fpool_.size()) {
+      fpool_.resize(l.start + static_cast<std::size_t>(capacity));  // the last list grows in place
+    } else {
+      const std::size_t start = fpool_.size();
+      fpool_.resize(start + static_cast<std::size_t>(capacity));
+      std::copy_n(fpool_.begin() + static_cast<std::ptrdiff_t>(l.start), l.count,
+                  fpool_.begin() + static_cast<std::ptrdiff_t>(start));
+      l.start = start;
+    }
+    l.capacity = capacity;
+    adjacency_packed_ = false;
+  }
+  fpool_[l.start + static_cast<std::size_t>(l.count)] = f;
+  ++l.count;
+}
+
 void FoamMesh::unlink_face(Index f) {
   for (Index v : tris_[static_cast<std::size_t>(f)]) {
-    auto& list = vfaces_[static_cast<std::size_t>(v)];
-    auto it = std::find(list.begin(), list.end(), f);
-    PLATEAU_ASSERT(it != list.end(), "adjacency lost a face");
-    *it = list.back();
-    list.pop_back();
+    FaceList& l = vfaces_[static_cast<std::size_t>(v)];
+    const auto first = fpool_.begin() + static_cast<std::ptrdiff_t>(l.start);
+    const auto last = first + l.count;
+    auto it = std::find(first, last, f);
+    PLATEAU_ASSERT(it != last, "adjacency lost a face");
+    *it = *(last - 1);
+    --l.count;
   }
+}
+
+void FoamMesh::pack_adjacency() {
+  // Room for two more faces per vertex: a flip or a split around it then rarely moves its list.
+  constexpr Index kRoom = 2;
+  const std::size_t nv = pos_.size();
+  vfaces_.resize(nv);
+  for (FaceList& l : vfaces_) l.count = 0;
+  const auto valid = [nv](Index v) { return v >= 0 && static_cast<std::size_t>(v) < nv; };
+  for (const Tri& t : tris_) {
+    for (Index v : t) {
+      if (valid(v)) ++vfaces_[static_cast<std::size_t>(v)].count;
+    }
+  }
+  std::size_t start = 0;
+  for (FaceList& l : vfaces_) {
+    l.start = start;
+    l.capacity = l.count + kRoom;
+    start += static_cast<std::size_t>(l.capacity);
+    l.count = 0;
+  }
+  fpool_.resize(start);
+  for (std::size_t f = 0; f < tris_.size(); ++f) {
+    for (Index v : tris_[f]) {
+      if (!valid(v)) continue;
+      FaceList& l = vfaces_[static_cast<std::size_t>(v)];
+      fpool_[l.start + static_cast<std::size_t>(l.count)] = static_cast<Index>(f);
+      ++l.count;
+    }
+  }
+  adjacency_packed_ = true;
 }
 
 void FoamMesh::remove_face(FaceId f) {
@@ -62,7 +115,7 @@ void FoamMesh::remove_face(FaceId f) {
 
 void FoamMesh::remove_vertex(VertexId v) {
   PLATEAU_ASSERT(alive(v), "remove_vertex on a dead vertex");
-  if (!vfaces_[static_cast<std::size_t>(v.idx)].empty()) {
+  if (vfaces_[static_cast<std::size_t>(v.idx)].count != 0) {
     throw TopologyError("remove_vertex: vertex " + std::to_string(v.idx) + " still has faces");
   }
   vertex_alive_[static_cast<std::size_t>(v.idx)] = 0;
@@ -79,7 +132,9 @@ CompactionMap FoamMesh::compact() {
   CompactionMap map;
   if (!has_tombstones()) {
     // Nothing to sweep, and every face list is already in ascending face order (faces are
-    // appended in index order; only a removal reorders a list): the sweep would change nothing.
+    // appended in index order; only a removal reorders a list): only lists that moved or grew
+    // since the last packing are laid out again (the same lists, in vertex order).
+    if (!adjacency_packed_) pack_adjacency();
     map.vertex.resize(pos_.size());
     map.face.resize(tris_.size());
     std::iota(map.vertex.begin(), map.vertex.end(), Index(0));
@@ -97,8 +152,6 @@ CompactionMap FoamMesh::compact() {
     vel_[j] = vel_[i];
     constrained_[j] = constrained_[i];
     for (auto& [name, values] : attrs_) values[j] = values[i];
-    // The face lists keep their storage: refilled below without allocating anew.
-    if (j != i) std::swap(vfaces_[j], vfaces_[i]);
     ++nv;
   }
   Index nf = 0;
@@ -122,11 +175,7 @@ CompactionMap FoamMesh::compact() {
   tris_.resize(nfs);
   labels_.resize(nfs);
   face_alive_.assign(nfs, 1);
-  vfaces_.resize(nvs);
-  for (auto& list : vfaces_) list.clear();
-  for (Index f = 0; f < nf; ++f) {
-    for (Index v : tris_[static_cast<std::size_t>(f)]) vfaces_[static_cast<std::size_t>(v)].push_back(f);
-  }
+  pack_adjacency();
   dead_vertices_ = 0;
   dead_faces_ = 0;
   return map;
@@ -158,7 +207,7 @@ std::vector<double>& FoamMesh::vertex_attribute(const std::string& name) {
 
 std::vector<FaceId> FoamMesh::edge_faces(VertexId a, VertexId b) const {
   std::vector<FaceId> out;
-  for (Index f : vfaces_[static_cast<std::size_t>(a.idx)]) {
+  for (Index f : vertex_faces(a)) {
     const Tri& t = tris_[static_cast<std::size_t>(f)];
     if (t[0] == b.idx || t[1] == b.idx || t[2] == b.idx) out.emplace_back(f);
   }
@@ -168,7 +217,7 @@ std::vector<FaceId> FoamMesh::edge_faces(VertexId a, VertexId b) const {
 
 std::vector<VertexId> FoamMesh::vertex_neighbors(VertexId v) const {
   std::vector<Index> ids;
-  for (Index f : vfaces_[static_cast<std::size_t>(v.idx)]) {
+  for (Index f : vertex_faces(v)) {
     for (Index w : tris_[static_cast<std::size_t>(f)]) {
       if (w != v.idx) ids.push_back(w);
     }
@@ -210,7 +259,7 @@ FoamMesh FoamMesh::from_data(const MeshData& data) {
     mesh.labels_.push_back(l);
     mesh.face_alive_.push_back(1);
     for (Index v : data.triangles[f]) {
-      if (v >= 0 && static_cast<std::size_t>(v) < nv) mesh.vfaces_[static_cast<std::size_t>(v)].push_back(static_cast<Index>(f));
+      if (v >= 0 && static_cast<std::size_t>(v) < nv) mesh.link_face(v, static_cast<Index>(f));
     }
     if (l.front >= 0) mesh.regions_.ensure(l.front);
     if (l.back >= 0) mesh.regions_.ensure(l.back);
