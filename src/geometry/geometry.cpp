@@ -198,6 +198,7 @@ Vec3 sheet_normal(const FoamMesh& mesh, VertexId v, Label back, Label front) {
 
 std::vector<Label> vertex_regions(const FoamMesh& mesh, VertexId v) {
   std::vector<Label> out;
+  out.reserve(2 * mesh.vertex_faces(v).size());
   for (Index f : mesh.vertex_faces(v)) {
     const FaceLabels l = mesh.labels(FaceId(f));
     out.push_back(l.front);

@@ -207,6 +207,7 @@ std::vector<double>& FoamMesh::vertex_attribute(const std::string& name) {
 
 std::vector<FaceId> FoamMesh::edge_faces(VertexId a, VertexId b) const {
   std::vector<FaceId> out;
+  out.reserve(2);
   for (Index f : vertex_faces(a)) {
     const Tri& t = tris_[static_cast<std::size_t>(f)];
     if (t[0] == b.idx || t[1] == b.idx || t[2] == b.idx) out.emplace_back(f);
@@ -216,17 +217,17 @@ std::vector<FaceId> FoamMesh::edge_faces(VertexId a, VertexId b) const {
 }
 
 std::vector<VertexId> FoamMesh::vertex_neighbors(VertexId v) const {
-  std::vector<Index> ids;
-  for (Index f : vertex_faces(v)) {
+  // One allocation: every other corner of every face, sorted, duplicates dropped.
+  const auto faces = vertex_faces(v);
+  std::vector<VertexId> out;
+  out.reserve(2 * faces.size());
+  for (Index f : faces) {
     for (Index w : tris_[static_cast<std::size_t>(f)]) {
-      if (w != v.idx) ids.push_back(w);
+      if (w != v.idx) out.emplace_back(w);
     }
   }
-  std::sort(ids.begin(), ids.end());
-  ids.erase(std::unique(ids.begin(), ids.end()), ids.end());
-  std::vector<VertexId> out;
-  out.reserve(ids.size());
-  for (Index w : ids) out.emplace_back(w);
+  std::sort(out.begin(), out.end());
+  out.erase(std::unique(out.begin(), out.end()), out.end());
   return out;
 }
 
