@@ -2,6 +2,7 @@
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_reduce.h>
 
 #include <algorithm>
 #include <cmath>
@@ -129,14 +130,22 @@ std::vector<double> region_volumes(const FoamMesh& mesh) {
   const auto pos = mesh.positions();
   const auto tris = mesh.triangles();
   const auto labels = mesh.face_labels();
-  // Reference point: bounding-box centre of the live vertices.
-  Vec3 lo = Vec3::Constant(std::numeric_limits<double>::infinity());
-  Vec3 hi = -lo;
-  for (Index v = 0; v < mesh.vertex_slots(); ++v) {
-    if (!mesh.alive(VertexId(v))) continue;
-    lo = lo.cwiseMin(pos[static_cast<std::size_t>(v)]);
-    hi = hi.cwiseMax(pos[static_cast<std::size_t>(v)]);
-  }
+  // Reference point: bounding-box centre of the live vertices (minima and maxima are exact, so
+  // the parallel reduction gives the same box for any thread count).
+  using Bounds = std::pair<Vec3, Vec3>;
+  const Bounds empty{Vec3::Constant(std::numeric_limits<double>::infinity()),
+                     Vec3::Constant(-std::numeric_limits<double>::infinity())};
+  const auto [lo, hi] = tbb::parallel_reduce(
+      tbb::blocked_range<Index>(0, mesh.vertex_slots(), 8192), empty,
+      [&](const tbb::blocked_range<Index>& r, Bounds b) {
+        for (Index v = r.begin(); v < r.end(); ++v) {
+          if (!mesh.alive(VertexId(v))) continue;
+          b.first = b.first.cwiseMin(pos[static_cast<std::size_t>(v)]);
+          b.second = b.second.cwiseMax(pos[static_cast<std::size_t>(v)]);
+        }
+        return b;
+      },
+      [](const Bounds& a, const Bounds& b) { return Bounds{a.first.cwiseMin(b.first), a.second.cwiseMax(b.second)}; });
   const Vec3 c = mesh.num_vertices() > 0 ? Vec3(0.5 * (lo + hi)) : Vec3::Zero();
   // Chunked partial sums per region, combined in chunk order: deterministic for any thread count.
   const Index nf = mesh.face_slots();

@@ -3,6 +3,7 @@
 #include <tbb/blocked_range.h>
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_reduce.h>
 #include <tbb/parallel_sort.h>
 
 #include <algorithm>
@@ -134,13 +135,22 @@ bool BoxGrid::owns_pair(std::size_t c, const Box& a, const Box& b) const {
 void CornerGrid::rebuild(std::span<const Box> boxes, std::span<const Index> items) {
   level_count_ = 0;
   if (items.empty()) return;
-  Vec3 lo = boxes[items[0]].lo;
-  Vec3 hi = boxes[items[0]].hi;
-  for (const Index i : items) {
-    PLATEAU_ASSERT(boxes[i].lo.allFinite() && boxes[i].hi.allFinite(), "CornerGrid: non-finite box");
-    lo = lo.cwiseMin(boxes[i].lo);
-    hi = hi.cwiseMax(boxes[i].hi);
-  }
+  // The bounding box of all (minima and maxima are exact: the same for any thread count).
+  using Range = tbb::blocked_range<std::size_t>;
+  using Bounds = std::pair<Vec3, Vec3>;
+  const Bounds first{boxes[items[0]].lo, boxes[items[0]].hi};
+  const auto [lo, hi] = tbb::parallel_reduce(
+      Range(0, items.size(), 8192), first,
+      [&](const Range& r, Bounds b) {
+        for (std::size_t e = r.begin(); e != r.end(); ++e) {
+          const Box& box = boxes[items[e]];
+          PLATEAU_ASSERT(box.lo.allFinite() && box.hi.allFinite(), "CornerGrid: non-finite box");
+          b.first = b.first.cwiseMin(box.lo);
+          b.second = b.second.cwiseMax(box.hi);
+        }
+        return b;
+      },
+      [](const Bounds& a, const Bounds& b) { return Bounds{a.first.cwiseMin(b.first), a.second.cwiseMax(b.second)}; });
   origin_ = lo;
   const double span = (hi - lo).maxCoeff();
   // Levels take the narrowest 99 % of the boxes left (all of a small remainder), so a few wide
@@ -150,9 +160,11 @@ void CornerGrid::rebuild(std::span<const Box> boxes, std::span<const Index> item
   rest_.assign(items.begin(), items.end());
   while (!rest_.empty()) {
     extent_.resize(rest_.size());
-    for (std::size_t e = 0; e < rest_.size(); ++e) {
-      extent_[e] = (boxes[rest_[e]].hi - boxes[rest_[e]].lo).maxCoeff();
-    }
+    tbb::parallel_for(Range(0, rest_.size(), 8192), [&](const Range& r) {
+      for (std::size_t e = r.begin(); e != r.end(); ++e) {
+        extent_[e] = (boxes[rest_[e]].hi - boxes[rest_[e]].lo).maxCoeff();
+      }
+    });
     const double widest = *std::max_element(extent_.begin(), extent_.end());
     double cell = widest;
     if (rest_.size() > kSmallRest) {
@@ -175,7 +187,6 @@ void CornerGrid::rebuild(std::span<const Box> boxes, std::span<const Index> item
     // Boxes too wide for this level get the largest key: sorted last, they are the next level's.
     constexpr std::uint64_t kWider = ~std::uint64_t{0};
     entries_.resize(rest_.size());
-    using Range = tbb::blocked_range<std::size_t>;
     tbb::parallel_for(Range(0, rest_.size(), 4096), [&](const Range& r) {
       for (std::size_t e = r.begin(); e != r.end(); ++e) {
         const Vec3& c = boxes[rest_[e]].lo;

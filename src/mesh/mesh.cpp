@@ -1,5 +1,8 @@
 #include "plateau/mesh.hpp"
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_reduce.h>
+
 #include <algorithm>
 #include <numeric>
 #include <sstream>
@@ -232,11 +235,15 @@ std::vector<VertexId> FoamMesh::vertex_neighbors(VertexId v) const {
 }
 
 Label FoamMesh::label_bound() const {
-  Label m = -1;
-  for (std::size_t f = 0; f < tris_.size(); ++f) {
-    if (!face_alive_[f]) continue;
-    m = std::max({m, labels_[f].front, labels_[f].back});
-  }
+  const Label m = tbb::parallel_reduce(
+      tbb::blocked_range<std::size_t>(0, tris_.size(), 16384), Label(-1),
+      [&](const tbb::blocked_range<std::size_t>& r, Label top) {
+        for (std::size_t f = r.begin(); f < r.end(); ++f) {
+          if (face_alive_[f]) top = std::max({top, labels_[f].front, labels_[f].back});
+        }
+        return top;
+      },
+      [](Label a, Label b) { return std::max(a, b); });
   return m + 1;
 }
 
