@@ -84,6 +84,11 @@ struct LimiterReport {
 /// displacement / h (h > 0). Constrained vertices are never changed.
 LimiterReport limit_displacements(FoamMesh& mesh, std::span<const Vec3> before, double delta, double h);
 
+/// limit_displacements() keeps its arrays on the calling thread from one call to the next (some
+/// 300 bytes per triangle of the largest mesh seen, its broad-phase grid included). Frees them
+/// for the calling thread; its next call allocates them again.
+void release_limiter_workspace();
+
 /// Exact fallback: while any two triangles cross (exact test), moves the vertices of the crossing
 /// triangles back to `before` (velocity zero). Returns the number of vertex moves undone. If the
 /// crossing already existed in `before`, it stops once nothing is left to undo.

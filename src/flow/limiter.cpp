@@ -372,7 +372,15 @@ struct Workspace {
   spatial::CornerGrid grid;
 };
 
+/// This thread's kept workspace, and whether a call on this thread is using it.
+thread_local Workspace kept_workspace;
+thread_local bool kept_in_use = false;
+
 }  // namespace
+
+void release_limiter_workspace() {
+  if (!kept_in_use) kept_workspace = Workspace{};
+}
 
 LimiterReport limit_displacements(FoamMesh& mesh, std::span<const Vec3> before, double delta, double h) {
   LimiterReport rep;
@@ -382,10 +390,8 @@ LimiterReport limit_displacements(FoamMesh& mesh, std::span<const Vec3> before, 
   const auto tris = mesh.triangles();
   // A call nested in this one on the same thread (a task picked up while this call waits for its
   // own) gets a fresh workspace rather than this call's.
-  static thread_local Workspace kept;
-  static thread_local bool kept_in_use = false;
   Workspace fresh;
-  Workspace& ws = kept_in_use ? fresh : kept;
+  Workspace& ws = kept_in_use ? fresh : kept_workspace;
   struct Claim {
     bool* flag;
     bool had;

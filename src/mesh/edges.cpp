@@ -1,5 +1,6 @@
 #include "plateau/edges.hpp"
 
+#include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
@@ -28,21 +29,45 @@ Index opposite_vertex(const Tri& tri, Index a, Index b) {
 
 EdgeList build_edges(const FoamMesh& mesh) {
   // For each vertex a, gather (b, face) over its faces for neighbours b > a, sort, and group:
-  // linear in the number of faces, and ordered without a global sort. Fixed blocks of vertices
-  // are grouped in parallel and then concatenated in vertex order: the same list for any number
-  // of threads.
+  // linear in the number of faces, and ordered without a global sort. In parallel, in two passes
+  // over the vertices: the first counts each vertex's edges and edge-face entries, the second
+  // writes them where those counts put them. The same list for any number of threads, and no
+  // storage beyond the list itself and two counts per vertex.
   const Index nv = mesh.vertex_slots();
   const auto tris = mesh.triangles();
-  constexpr Index kBlock = 4096;
-  const Index nblocks = (nv + kBlock - 1) / kBlock;
-  std::vector<EdgeList> part(static_cast<std::size_t>(nblocks));
-  tbb::parallel_for(Index(0), nblocks, [&](Index blk) {
-    EdgeList& out = part[static_cast<std::size_t>(blk)];
-    const Index a0 = blk * kBlock;
-    const Index a1 = std::min(nv, a0 + kBlock);
+  using Range = tbb::blocked_range<Index>;
+  constexpr Index kGrain = 2048;
+  std::vector<Index> edge_start(static_cast<std::size_t>(nv) + 1, 0);
+  std::vector<Index> face_start(static_cast<std::size_t>(nv) + 1, 0);
+  tbb::parallel_for(Range(0, nv, kGrain), [&](const Range& r) {
+    std::vector<Index> higher;
+    for (Index a = r.begin(); a < r.end(); ++a) {
+      if (!mesh.alive(VertexId(a))) continue;
+      higher.clear();
+      for (Index f : mesh.vertex_faces(VertexId(a))) {
+        for (Index b : tris[static_cast<std::size_t>(f)]) {
+          if (b > a) higher.push_back(b);
+        }
+      }
+      const auto entries = static_cast<Index>(higher.size());
+      std::sort(higher.begin(), higher.end());
+      const auto edges = static_cast<Index>(std::unique(higher.begin(), higher.end()) - higher.begin());
+      edge_start[static_cast<std::size_t>(a) + 1] = edges;
+      face_start[static_cast<std::size_t>(a) + 1] = entries;
+    }
+  });
+  for (std::size_t a = 0; a < static_cast<std::size_t>(nv); ++a) {
+    edge_start[a + 1] += edge_start[a];
+    face_start[a + 1] += face_start[a];
+  }
+  EdgeList out;
+  out.ends.resize(static_cast<std::size_t>(edge_start.back()));
+  out.faces.resize(static_cast<std::size_t>(face_start.back()));
+  out.offsets.resize(static_cast<std::size_t>(edge_start.back()) + 1);
+  out.offsets[0] = 0;
+  tbb::parallel_for(Range(0, nv, kGrain), [&](const Range& r) {
     std::vector<std::pair<Index, Index>> scratch;
-    out.offsets.push_back(0);
-    for (Index a = a0; a < a1; ++a) {
+    for (Index a = r.begin(); a < r.end(); ++a) {
       if (!mesh.alive(VertexId(a))) continue;
       scratch.clear();
       for (Index f : mesh.vertex_faces(VertexId(a))) {
@@ -51,36 +76,18 @@ EdgeList build_edges(const FoamMesh& mesh) {
         }
       }
       std::sort(scratch.begin(), scratch.end());
+      auto e = static_cast<std::size_t>(edge_start[static_cast<std::size_t>(a)]);
+      auto k = static_cast<std::size_t>(face_start[static_cast<std::size_t>(a)]);
       for (std::size_t i = 0; i < scratch.size();) {
         const Index b = scratch[i].first;
-        out.ends.push_back({a, b});
+        out.ends[e] = {a, b};
         while (i < scratch.size() && scratch[i].first == b) {
-          out.faces.push_back(scratch[i].second);
+          out.faces[k++] = scratch[i].second;
           ++i;
         }
-        out.offsets.push_back(static_cast<Index>(out.faces.size()));
+        out.offsets[++e] = static_cast<Index>(k);
       }
     }
-  });
-  // Where each block's edges and faces start in the whole list.
-  std::vector<std::size_t> edge_start(part.size() + 1, 0);
-  std::vector<std::size_t> face_start(part.size() + 1, 0);
-  for (std::size_t b = 0; b < part.size(); ++b) {
-    edge_start[b + 1] = edge_start[b] + part[b].ends.size();
-    face_start[b + 1] = face_start[b] + part[b].faces.size();
-  }
-  EdgeList out;
-  out.ends.resize(edge_start.back());
-  out.faces.resize(face_start.back());
-  out.offsets.resize(edge_start.back() + 1);
-  out.offsets[0] = 0;
-  tbb::parallel_for(std::size_t{0}, part.size(), [&](std::size_t b) {
-    EdgeList& p = part[b];
-    std::copy(p.ends.begin(), p.ends.end(), out.ends.begin() + static_cast<std::ptrdiff_t>(edge_start[b]));
-    std::copy(p.faces.begin(), p.faces.end(), out.faces.begin() + static_cast<std::ptrdiff_t>(face_start[b]));
-    const auto shift = static_cast<Index>(face_start[b]);
-    for (std::size_t e = 0; e < p.ends.size(); ++e) out.offsets[edge_start[b] + e + 1] = p.offsets[e + 1] + shift;
-    p = EdgeList{};
   });
   return out;
 }
