@@ -75,6 +75,12 @@ class Driver {
   void fire_events();
   void record(double step_ms);
   void write_summary(RunStatus status, const std::string& diagnosis);
+  /// After the last step: the limiter's arrays and the pre-step copy need not stay alongside the
+  /// last frame and the summary's exact intersection check.
+  void release_step_memory() {
+    release_limiter_workspace();
+    previous_ = FoamMesh{};
+  }
   void log(const std::string& line) const {
     if (opt_.log) opt_.log(line);
   }
@@ -331,7 +337,10 @@ RunResult Driver::go(bool fresh) {
     const auto t1 = Clock::now();
     ++row_steps_;
     row_ms_ += ms_between(t0, t1);
-    if (frame) record(row_ms_ / static_cast<double>(row_steps_));
+    if (frame) {
+      if (st_.step == total_ || stopping) release_step_memory();
+      record(row_ms_ / static_cast<double>(row_steps_));
+    }
     const double step_ms = ms_between(t0, Clock::now());
     timings_.area_gradient.push_back(fr.timings.area_gradient);
     timings_.volume_correction.push_back(fr.timings.volume_correction);
@@ -362,6 +371,7 @@ RunResult Driver::go(bool fresh) {
         std::to_string(st_.step - first) + " steps needed sub-steps (at most " +
         std::to_string(max_substeps) + " per step)");
   }
+  release_step_memory();
   if (last_frame_step_ != st_.step)
     record(row_steps_ > 0 ? row_ms_ / static_cast<double>(row_steps_) : 0);
   write_summary(status, diagnosis);
