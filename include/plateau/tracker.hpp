@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cstdint>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -46,8 +47,8 @@ struct TrackerSettings {
   /// Contact patches welded at once: vertices closer than this to the other sheet (0 = 2.5 × the
   /// merge distance).
   double patch_distance = 0;
-  /// A film's neck is cut when it has thinned to a waist of three edges shorter than this in
-  /// total (0 = 1.5 L).
+  /// A film's neck is cut when it has thinned to a waist of three or four edges shorter than this
+  /// in total (0 = 3 L).
   double pinch_length = 0;
   /// Distance between the two copies of a popped (T1) vertex (0 = 0.2 L).
   double t1_distance = 0;
@@ -69,6 +70,9 @@ struct TrackerReport {
   double ms = 0;
   /// One line per topology change (merge, pinch, T1, separation, split) or refusal of one.
   std::vector<std::string> events;
+  /// Refused split, collapse and pinch rewrites by operation and reason ("collapse: link condition
+  /// fails ..."), for a rate-limited log (the run driver prints them once per frame).
+  std::map<std::string, std::int64_t> refusals;
   TrackerReport& operator+=(const TrackerReport& o);
 };
 

@@ -9,7 +9,11 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <map>
 #include <regex>
+#include <string>
+#include <utility>
+#include <vector>
 
 #include "plateau/atomic_file.hpp"
 #include "plateau/checkpoint.hpp"
@@ -84,6 +88,7 @@ class Driver {
   void log(const std::string& line) const {
     if (opt_.log) opt_.log(line);
   }
+  void log_refusals();
 
   Scene scene_;
   const RunOptions& opt_;
@@ -97,6 +102,9 @@ class Driver {
   std::int64_t row_steps_ = 0;
   double row_ms_ = 0;
   std::int64_t row_substeps_ = 0;
+  /// Tracker rewrites refused since the last frame, by operation and reason.
+  std::map<std::string, std::int64_t> refusals_;
+  std::int64_t refusals_from_ = -1;
   Timings timings_;
   Clock::time_point start_ = Clock::now();
   /// The mesh before the step in progress, restored if the step fails. Kept from step to step so
@@ -186,6 +194,29 @@ void Driver::fire_events() {
     if (done < r.over_steps) keep.push_back(r);
   }
   st_.ramps = std::move(keep);
+}
+
+void Driver::log_refusals() {
+  // One line per frame, the most frequent reasons first: a rewrite that keeps being refused shows
+  // up without a line per attempt.
+  if (refusals_.empty()) return;
+  std::vector<std::pair<std::int64_t, std::string>> by_count;
+  std::int64_t total = 0;
+  for (const auto& [why, n] : refusals_) {
+    by_count.emplace_back(-n, why);
+    total += n;
+  }
+  std::sort(by_count.begin(), by_count.end());
+  std::string line = "steps " + std::to_string(refusals_from_) + "-" + std::to_string(st_.step) +
+                     ": the tracker refused " + std::to_string(total) + " rewrites:";
+  constexpr std::size_t kShown = 4;
+  for (std::size_t k = 0; k < by_count.size() && k < kShown; ++k) {
+    line += (k == 0 ? " " : "; ") + by_count[k].second + " (" + std::to_string(-by_count[k].first) + ")";
+  }
+  if (by_count.size() > kShown) line += "; " + std::to_string(by_count.size() - kShown) + " other reasons";
+  log(line);
+  refusals_.clear();
+  refusals_from_ = -1;
 }
 
 void Driver::record(double step_ms) {
@@ -322,6 +353,8 @@ RunResult Driver::go(bool fresh) {
     st_.time = static_cast<double>(st_.step) * dt;
     st_.tracker_totals += tr;
     for (const std::string& line : tr.events) log("step " + std::to_string(st_.step) + ": " + line);
+    if (!tr.refusals.empty() && refusals_from_ < 0) refusals_from_ = st_.step;
+    for (const auto& [why, n] : tr.refusals) refusals_[why] += n;
     st_.substeps_total += fr.substeps;
     row_substeps_ += fr.substeps;
     if (fr.substeps > 1) {
@@ -340,6 +373,7 @@ RunResult Driver::go(bool fresh) {
     if (frame) {
       if (st_.step == total_ || stopping) release_step_memory();
       record(row_ms_ / static_cast<double>(row_steps_));
+      log_refusals();
     }
     const double step_ms = ms_between(t0, Clock::now());
     timings_.area_gradient.push_back(fr.timings.area_gradient);

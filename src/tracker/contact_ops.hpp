@@ -3,6 +3,7 @@
 #pragma once
 
 #include <cstddef>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -43,8 +44,9 @@ MergeReport merge_sheets(FoamMesh& mesh, const MergeSettings& s, const RewriteRu
                          std::vector<std::string>* log);
 
 struct PinchSettings {
-  /// A waist is cut when its three edges add up to less than this (absolute; the tracker uses
-  /// 1.5 L: three edges each below the collapse length that collapses could not remove).
+  /// A waist is cut when its three or four edges add up to less than this (absolute; the tracker
+  /// uses 3 L: a tube of radius below about L/2, which the mesh no longer resolves; a thread left
+  /// by a first cut is cut again until it is gone).
   double cut_length = 0;
   /// Where each tip starts, as a fraction of the way from the waist's centre to the centre of its
   /// side's ring of neighbours (1 = that centre: the tube end closes flat).
@@ -57,6 +59,7 @@ struct PinchSettings {
 struct PinchReport {
   int pinches = 0;
   int refused = 0;
+  std::map<std::string, int> reasons;  ///< refused cuts by reason
 };
 
 /// Cuts every neck of a film that has thinned to a waist of three edges: a 3-cycle a-b-c of free

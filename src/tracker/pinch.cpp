@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <functional>
 #include <map>
+#include <numbers>
 #include <numeric>
 #include <set>
 #include <sstream>
@@ -159,6 +160,9 @@ std::string cut_loop(FoamMesh& mesh, const Loop& loop, const PinchSettings& s,
   relaxed.min_angle_rad = 0;
   relaxed.max_angle_rad = 3.14159;
   relaxed.min_area = 0;
+  // The tip fans replace a thread's slivers, whose normals say nothing about the closed ends: a
+  // turned normal is expected here. Crossing other films is still refused (exact check).
+  relaxed.max_normal_turn_rad = std::numbers::pi;
   return apply_rewrite(mesh, r, relaxed, grid);
 }
 
@@ -217,7 +221,12 @@ PinchReport pinch_necks(FoamMesh& mesh, const PinchSettings& s, const RewriteRul
         }
         break;  // the waist's vertices are gone
       }
-      if (why != kNotANeck) ++rep.refused;  // (not logged: a waist that cannot be cut yet is retried every step)
+      if (why != kNotANeck) {
+        // A waist that cannot be cut yet is retried every step: counted by reason, and the run
+        // driver logs the counts once per frame.
+        ++rep.refused;
+        ++rep.reasons[why];
+      }
     }
   }
   return rep;

@@ -28,6 +28,7 @@ TrackerReport& TrackerReport::operator+=(const TrackerReport& o) {
   bursts += o.bursts;
   t1 += o.t1;
   ms += o.ms;
+  for (const auto& [why, n] : o.refusals) refusals[why] += n;
   return *this;
 }
 
@@ -44,7 +45,7 @@ TrackerSettings resolve_tracker_settings(const TrackerSettings& s, const FoamMes
   if (!(r.edge_length > 0)) r.edge_length = mean_edge_length(mesh);
   if (!(r.merge_distance > 0)) r.merge_distance = 0.1 * r.edge_length;
   if (!(r.patch_distance > 0)) r.patch_distance = 2.5 * r.merge_distance;
-  if (!(r.pinch_length > 0)) r.pinch_length = 1.5 * r.edge_length;
+  if (!(r.pinch_length > 0)) r.pinch_length = 3.0 * r.edge_length;
   if (!(r.t1_distance > 0)) r.t1_distance = 0.2 * r.edge_length;
   if (!(r.t1_collapse > 0)) r.t1_collapse = 0.1 * r.edge_length;
   return r;
@@ -128,9 +129,13 @@ std::vector<double> sizing_field(const FoamMesh& mesh, const TrackerSettings& s)
   return size;
 }
 
-void count(std::string_view why, std::int64_t& done, std::int64_t& refused) {
-  if (why.empty()) ++done;
-  else ++refused;
+void count(std::string_view why, std::int64_t& done, TrackerReport& rep, const char* op) {
+  if (why.empty()) {
+    ++done;
+    return;
+  }
+  ++rep.refused;
+  ++rep.refusals[std::string(op) + ": " + std::string(why)];
 }
 
 }  // namespace
@@ -180,7 +185,7 @@ TrackerReport track(FoamMesh& mesh, const TrackerSettings& s) {
     std::sort(cand.begin(), cand.end());
     for (const Candidate& c : cand) {
       if (!mesh.alive(VertexId(c.a)) || !mesh.alive(VertexId(c.b))) continue;
-      count(split_edge(mesh, c.a, c.b, local(size_at(size, c.a, c.b)), &grid), rep.splits, rep.refused);
+      count(split_edge(mesh, c.a, c.b, local(size_at(size, c.a, c.b)), &grid), rep.splits, rep, "split");
     }
   }
   // Collapses: shortest first (relative to the local target length). Below the T1 collapse length
@@ -201,14 +206,17 @@ TrackerReport track(FoamMesh& mesh, const TrackerSettings& s) {
       if (!mesh.alive(VertexId(c.a)) || !mesh.alive(VertexId(c.b))) continue;
       const double target = size_at(size, c.a, c.b);
       if (edge_len(mesh, c.a, c.b) >= s.min_edge_ratio * target) continue;
-      count(collapse_edge(mesh, c.a, c.b, local(target), &grid, t1_length), rep.collapses, rep.refused);
+      count(collapse_edge(mesh, c.a, c.b, local(target), &grid, t1_length), rep.collapses, rep, "collapse");
     }
   }
   if (s.topology_changes) {
     PinchSettings ps;
     ps.cut_length = s.pinch_length;
-    const int cut = pinch_necks(mesh, ps, rules, &grid, &rep.events).pinches;
+    const PinchReport pr = pinch_necks(mesh, ps, rules, &grid, &rep.events);
+    const int cut = pr.pinches;
     rep.pinches += cut;
+    rep.refused += pr.refused;
+    for (const auto& [why, n] : pr.reasons) rep.refusals["pinch: " + why] += n;
     if (cut > 0) remove_loose_pieces(mesh, 10.0 * L * L, &rep.events);
   }
   if (topology_t1) {

@@ -6,7 +6,9 @@
 #include <cmath>
 #include <filesystem>
 #include <limits>
+#include <numbers>
 #include <string>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
@@ -116,6 +118,81 @@ TEST(TopologyAcceptance, BubbleFallingOntoAFilmFormsAWallThatPersists) {
       EXPECT_GT(row.at("triple_junction_edges"), 0) << "step " << row.at("step");
     }
   }
+}
+
+/// Ring separation (z extent of the constrained vertices) and mean ring radius of a rings_pinch
+/// frame.
+struct Rings {
+  double separation = 0;
+  double radius = 0;
+};
+
+Rings measure_rings(const FoamMesh& m) {
+  double lo = std::numeric_limits<double>::infinity();
+  double hi = -lo;
+  double r = 0;
+  int n = 0;
+  for (VertexId v : m.vertices()) {
+    if (!m.constrained(v)) continue;
+    const Vec3& p = m.position(v);
+    lo = std::min(lo, p.z());
+    hi = std::max(hi, p.z());
+    r += std::hypot(p.x(), p.y());
+    ++n;
+  }
+  return {hi - lo, n > 0 ? r / n : 0.0};
+}
+
+/// Connected pieces of film (faces joined through shared edges).
+int film_pieces(const FoamMesh& m) {
+  std::vector<int> piece(static_cast<std::size_t>(m.face_slots()), -1);
+  int pieces = 0;
+  for (FaceId f0 : m.faces()) {
+    if (piece[static_cast<std::size_t>(f0.idx)] >= 0) continue;
+    std::vector<Index> stack = {f0.idx};
+    piece[static_cast<std::size_t>(f0.idx)] = pieces;
+    while (!stack.empty()) {
+      const Tri& t = m.tri(FaceId(stack.back()));
+      stack.pop_back();
+      for (int k = 0; k < 3; ++k) {
+        for (FaceId g : m.edge_faces(VertexId(t[k]), VertexId(t[(k + 1) % 3]))) {
+          if (piece[static_cast<std::size_t>(g.idx)] < 0) {
+            piece[static_cast<std::size_t>(g.idx)] = pieces;
+            stack.push_back(g.idx);
+          }
+        }
+      }
+    }
+    ++pieces;
+  }
+  return pieces;
+}
+
+TEST(TopologyAcceptance, RingsPulledApartPinchIntoTwoDiscs) {
+  // Frames every 10 steps: the first row counting a pinch dates it to within 10 steps (a ring
+  // separation of 4e-4, against a window of 0.075 in separation).
+  const json s = run_scene("rings_pinch", "--set output.every=10");
+  const fs::path out = acceptance::out_dir("rings_pinch");
+  const auto rows = stats_rows(out);
+  long pinch = -1;
+  for (const auto& row : rows) {
+    if (row.at("pinches") > 0) {
+      pinch = static_cast<long>(row.at("step"));
+      break;
+    }
+  }
+  ASSERT_GE(pinch, 0) << "the film never pinched";
+  // The catenoid stops existing at separation / radius 1.3255; the neck must go soon after.
+  const Rings at = measure_rings(load_frame(out, pinch / 10));
+  const double ratio = at.separation / at.radius;
+  EXPECT_GE(ratio, 1.25);
+  EXPECT_LE(ratio, 1.40);
+  // Afterwards: two flat discs spanning the rings.
+  const FoamMesh last = load_frame(out, static_cast<long>(rows.size()) - 1);
+  EXPECT_EQ(film_pieces(last), 2);
+  const double r = measure_rings(last).radius;
+  const double discs = 2 * std::numbers::pi * r * r;
+  EXPECT_NEAR(s["total_area"].get<double>(), discs, 0.01 * discs);
 }
 
 TEST(TopologyAcceptance, SixBubblesSettleAgainAfterOneBursts) {

@@ -13,12 +13,14 @@
 #include <fstream>
 #include <functional>
 #include <map>
-#include <nlohmann/json.hpp>
 #include <random>
+#include <regex>
 #include <sstream>
 #include <string>
 #include <thread>
 #include <vector>
+
+#include <nlohmann/json.hpp>
 
 #include "plateau/io.hpp"
 
@@ -464,6 +466,23 @@ TEST(CliRun, ResumedTopologyRunEqualsStraightRun) {
   const json sb = read_json(b / "summary.json");
   EXPECT_EQ(sb["topology_events"]["merges"].get<int>(), 1);
   expect_same_physics(sa, sb);
+}
+
+TEST(CliRun, RefusedRewritesAreLoggedOncePerFrameWithTheirReasons) {
+  // The 2 x 2 x 2 lattice's first steps: collapses next to junctions are refused, and each frame
+  // says how many and why, instead of a line per attempt.
+  TempDir dir;
+  const CliResult r = cli(dir, "run lattice --set mesh.cells=2 --steps 10 --set output.every=5 --out " +
+                                   quote(dir.path() / "o"));
+  ASSERT_EQ(r.code, 0) << r.err;
+  const std::regex line(R"(steps \d+-(5|10): the tracker refused (\d+) rewrites: collapse: [a-z ]+ \((\d+)\))");
+  int lines = 0;
+  for (auto it = std::sregex_iterator(r.err.begin(), r.err.end(), line); it != std::sregex_iterator(); ++it) {
+    EXPECT_GE(std::stoi((*it)[2]), std::stoi((*it)[3]));  // the total covers the first reason
+    ++lines;
+  }
+  EXPECT_GE(lines, 1) << r.err;
+  EXPECT_LE(lines, 2) << r.err;  // at most one per frame
 }
 
 TEST(CliRun, FailedRunExitsOneAndKeepsTheLastGoodState) {
