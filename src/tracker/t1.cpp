@@ -254,13 +254,17 @@ std::string pop_vertex(FoamMesh& mesh, Index v, const PopOptions& options, const
 }
 
 int pop_vertices(FoamMesh& mesh, const PopOptions& options, const RewriteRules& rules, FaceGrid* grid,
-                 std::vector<std::string>* log) {
+                 std::vector<std::string>* log, std::map<std::string, std::int64_t>* refusals) {
   int pops = 0;
   const Index n = mesh.vertex_slots();
   for (Index v = 0; v < n; ++v) {
     if (!pop_candidate(mesh, v) || is_protected(mesh, v, options)) continue;
     PopInfo info;
-    if (!pop_vertex(mesh, v, options, rules, grid, &info).empty()) continue;
+    const std::string why = pop_vertex(mesh, v, options, rules, grid, &info);
+    if (!why.empty()) {
+      if (refusals) ++(*refusals)[why];
+      continue;
+    }
     ++pops;
     if (log) {
       std::ostringstream os;

@@ -4,6 +4,8 @@
 // the component split only relabels faces and adds regions.
 #pragma once
 
+#include <cstdint>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -67,10 +69,12 @@ std::string pop_vertex(FoamMesh& mesh, Index v, const PopOptions& options, const
                        FaceGrid* grid, PopInfo* info = nullptr);
 
 /// One pass over the vertices that exist when it starts, in index order (deterministic): pops
-/// every candidate it can. Returns the number of pops; `log` (if given) gets one line per pop.
+/// every candidate it can. Returns the number of pops; `log` (if given) gets one line per pop, and
+/// `refusals` (if given) counts the candidates left unpopped by reason.
 /// Copies made by a pop are looked at by the next pass: call again until it returns 0.
 int pop_vertices(FoamMesh& mesh, const PopOptions& options, const RewriteRules& rules, FaceGrid* grid,
-                 std::vector<std::string>* log = nullptr);
+                 std::vector<std::string>* log = nullptr,
+                 std::map<std::string, std::int64_t>* refusals = nullptr);
 
 // ---- singular vertices (singular.cpp) --------------------------------------------------
 

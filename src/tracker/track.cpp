@@ -223,7 +223,15 @@ TrackerReport track(FoamMesh& mesh, const TrackerSettings& s) {
     PopOptions po;
     po.pull_apart = s.t1_distance;
     for (int pass = 0; pass < 10; ++pass) {
-      const int popped = pop_vertices(mesh, po, rules, &grid, &rep.events);
+      std::map<std::string, std::int64_t> refused;
+      const int popped = pop_vertices(mesh, po, rules, &grid, &rep.events, &refused);
+      // A candidate refused on one pass is tried again on the next: count the last pass only.
+      if (popped == 0) {
+        for (const auto& [why, n] : refused) {
+          rep.refusals["T1: " + why] += n;
+          rep.refused += n;
+        }
+      }
       rep.t1 += popped;
       if (popped == 0) break;
     }

@@ -1,7 +1,9 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdint>
 #include <map>
+#include <string>
 
 #include "plateau/edges.hpp"
 #include "plateau/generators.hpp"
@@ -350,5 +352,22 @@ TEST(T1, PopKeepsVelocityAndChangesVolumesByTheSweptTetrahedra) {
   // The copy of s carries exactly the faces bounding s (and t likewise).
   for (Index f : m.vertex_faces(VertexId(info.copy_s))) EXPECT_FALSE(m.labels(FaceId(f)).touches(info.t));
   for (Index f : m.vertex_faces(VertexId(info.copy_t))) EXPECT_FALSE(m.labels(FaceId(f)).touches(info.s));
+  EXPECT_NO_THROW(m.validate(kFull));
+}
+
+TEST(T1, RefusedPopsAreCountedByReason) {
+  FoamMesh m = cells(2, 2, 1, 2);
+  std::int64_t candidates = 0;
+  for (VertexId v : m.vertices()) candidates += pop_candidate(m, v.idx) ? 1 : 0;
+  ASSERT_GT(candidates, 0);
+  // No new triangle can have every angle above 86°: every candidate is refused, for that reason.
+  RewriteRules strict;
+  strict.min_angle_rad = 1.5;
+  FaceGrid grid(m, 1.0);
+  std::map<std::string, std::int64_t> refused;
+  EXPECT_EQ(pop_vertices(m, popping(0.1), strict, &grid, nullptr, &refused), 0);
+  ASSERT_EQ(refused.size(), 1u);
+  EXPECT_EQ(refused.begin()->first, "would create a triangle angle below the minimum");
+  EXPECT_EQ(refused.begin()->second, candidates);
   EXPECT_NO_THROW(m.validate(kFull));
 }
