@@ -3,6 +3,8 @@
 
 #include "bench_meshes.hpp"
 #include "plateau/flow.hpp"
+#include "plateau/generators.hpp"
+#include "plateau/geometry.hpp"
 #include "plateau/mesh.hpp"
 
 namespace plateau::bench {
@@ -24,6 +26,26 @@ void BM_CorrectVolumes(::benchmark::State& state) {
   count_vertices(state, mesh);
 }
 BENCHMARK(BM_CorrectVolumes)->Apply(bubble_sizes);
+
+/// The same on a lattice of k³ cubic cells, each its own closed region (k³ rows in the region
+/// system): every target alternates between the cell's volume and 1.001 × it.
+void BM_CorrectVolumesLattice(::benchmark::State& state) {
+  const int k = static_cast<int>(state.range(0));
+  std::vector<Label> cells(static_cast<std::size_t>(k) * k * k);
+  for (std::size_t i = 0; i < cells.size(); ++i) cells[i] = static_cast<Label>(i + 1);
+  FoamMesh mesh = make_cell_complex(k, k, k, cells, 1.0, 4);
+  const std::vector<double> volume = region_volumes(mesh);
+  const FlowSettings flow;
+  bool grow = false;
+  for (auto _ : state) {
+    grow = !grow;
+    for (const Label r : cells) mesh.regions().set_closed(r, (grow ? 1.001 : 1.0) * volume[static_cast<std::size_t>(r)]);
+    ::benchmark::DoNotOptimize(correct_volumes(mesh, flow, 0.0));
+  }
+  count_vertices(state, mesh);
+  state.counters["regions"] = static_cast<double>(cells.size());
+}
+BENCHMARK(BM_CorrectVolumesLattice)->Arg(8)->Arg(17)->Unit(::benchmark::kMillisecond);
 
 void BM_StableTimeStep(::benchmark::State& state) {
   const BenchMesh& b = bubble(static_cast<int>(state.range(0)));
