@@ -1,6 +1,6 @@
-// Topology changes of the tracker that need no contact between sheets: T1 vertex pops, the
+// Topology changes of the tracker that need no contact between sheets: T1 vertex and edge pops, the
 // separation of singular (hourglass) vertices and the split of a closed region into its
-// connected components. The first two are local rewrites committed through the checked primitive;
+// connected components. The pops and the separation are local rewrites committed through the checked primitive;
 // the component split only relabels faces and adds regions.
 #pragma once
 
@@ -75,6 +75,39 @@ std::string pop_vertex(FoamMesh& mesh, Index v, const PopOptions& options, const
 int pop_vertices(FoamMesh& mesh, const PopOptions& options, const RewriteRules& rules, FaceGrid* grid,
                  std::vector<std::string>* log = nullptr,
                  std::map<std::string, std::int64_t>* refusals = nullptr);
+
+// ---- edge T1 (edge_pop.cpp) -------------------------------------------------------------
+
+/// What a committed edge pop did.
+struct EdgePopInfo {
+  Label w_i = -1;  ///< the two regions the new film separates (wedges of the old edge)
+  Label w_j = -1;
+  Index copy0 = -1;  ///< the two vertices that replace the edge's midpoint
+  Index copy1 = -1;
+  double area_drop = 0;  ///< area of the affected faces before minus after (> 0)
+};
+
+/// True if edge (a, b) with `faces` faces carries four or more films and is not between two
+/// constrained vertices (a piece of wire).
+bool edge_pop_candidate(const FoamMesh& mesh, Index a, Index b, Index faces);
+
+/// Opens edge (a, b) of four or more faces into a film. The faces around it, in angular order, are
+/// cut at two wedges into two arcs of at least two faces; the midpoint becomes two vertices
+/// m ± (p/2)·d (d perpendicular to the edge, towards the first arc's faces, and turned by up to
+/// ±0.5 rad about the edge), each face is split at its arc's copy, and the rhombus a, c0, b, c1
+/// becomes a film between the two cut wedges' regions. Every cut and direction is tried; the one
+/// lowering the area most that passes check_rewrite (minimum area scaled as for vertex pops) is
+/// committed. The copies take the average of a's and b's velocity and attributes. Refused when
+/// both ends are constrained or either is protected. A region's volume changes by at most
+/// (p/6) × the area of its faces at the edge. Returns "" after committing, else the reason.
+std::string pop_edge(FoamMesh& mesh, Index a, Index b, const PopOptions& options, const RewriteRules& rules,
+                     FaceGrid* grid, EdgePopInfo* info = nullptr);
+
+/// One pass over the edges that exist when it starts, in (a, b) order: pops every candidate it
+/// can. The tracker calls it once vertex pops are quiet, for the four-film edges they leave.
+/// Returns the number of pops; `log` and `refusals` as for pop_vertices().
+int pop_edges(FoamMesh& mesh, const PopOptions& options, const RewriteRules& rules, FaceGrid* grid,
+              std::vector<std::string>* log = nullptr, std::map<std::string, std::int64_t>* refusals = nullptr);
 
 // ---- singular vertices (singular.cpp) --------------------------------------------------
 

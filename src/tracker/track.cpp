@@ -224,7 +224,10 @@ TrackerReport track(FoamMesh& mesh, const TrackerSettings& s) {
     po.pull_apart = s.t1_distance;
     for (int pass = 0; pass < 10; ++pass) {
       std::map<std::string, std::int64_t> refused;
-      const int popped = pop_vertices(mesh, po, rules, &grid, &rep.events, &refused);
+      int popped = pop_vertices(mesh, po, rules, &grid, &rep.events, &refused);
+      // Four-film edges the vertex pops leave are opened directly; their new junctions may be
+      // vertex-pop candidates again, so the loop goes on after any.
+      if (popped == 0) popped = pop_edges(mesh, po, rules, &grid, &rep.events, &refused);
       // A candidate refused on one pass is tried again on the next: count the last pass only.
       if (popped == 0) {
         for (const auto& [why, n] : refused) {

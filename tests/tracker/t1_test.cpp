@@ -371,3 +371,136 @@ TEST(T1, RefusedPopsAreCountedByReason) {
   EXPECT_EQ(refused.begin()->second, candidates);
   EXPECT_NO_THROW(m.validate(kFull));
 }
+
+namespace {
+
+/// The vertex of m at x (exactly), or -1.
+Index vertex_at(const FoamMesh& m, const Vec3& x) {
+  for (VertexId v : m.vertices()) {
+    if ((m.position(v) - x).norm() < 1e-12) return v.idx;
+  }
+  return -1;
+}
+
+Index faces_on_edge(const FoamMesh& m, Index a, Index b) {
+  Index n = 0;
+  for (Index f : m.vertex_faces(VertexId(a))) n += edge_orientation(m.tri(FaceId(f)), a, b) != 0 ? 1 : 0;
+  return n;
+}
+
+}  // namespace
+
+TEST(EdgeT1, FourFilmEdgeOpensIntoAFilmBetweenTwoDiagonalCells) {
+  // The upper half of the four-film axis of cells 1 2 / 3 4, from (0, 0, 0) to (0, 0, 0.5).
+  FoamMesh m = cells(2, 2, 1, 2);
+  const Index a = vertex_at(m, Vec3(0, 0, 0));
+  const Index b = vertex_at(m, Vec3(0, 0, 0.5));
+  ASSERT_GE(a, 0);
+  ASSERT_GE(b, 0);
+  ASSERT_EQ(faces_on_edge(m, a, b), 4);
+  ASSERT_TRUE(edge_pop_candidate(m, a, b, 4));
+  m.velocity(VertexId(a)) = Vec3(0.2, 0, 0);
+  m.velocity(VertexId(b)) = Vec3(0, 0, 0.4);
+  const double area = total_area(m);
+  const auto vol = region_volumes(m);
+  std::map<Label, double> edge_area;
+  for (Index f : m.vertex_faces(VertexId(a))) {
+    if (edge_orientation(m.tri(FaceId(f)), a, b) == 0) continue;
+    edge_area[m.labels(FaceId(f)).front] += face_area(m, FaceId(f));
+    edge_area[m.labels(FaceId(f)).back] += face_area(m, FaceId(f));
+  }
+  const double p = 0.1;
+  FaceGrid grid(m, 1.0);
+  EdgePopInfo info;
+  ASSERT_EQ(pop_edge(m, a, b, popping(p), RewriteRules{}, &grid, &info), "");
+  ASSERT_NO_THROW(m.validate(kFull));
+  // The new film joins two diagonal cells (1 and 4, or 2 and 3: labels summing to 5).
+  EXPECT_EQ(info.w_i + info.w_j, 5);
+  EXPECT_TRUE(share_a_face(m, info.w_i, info.w_j));
+  EXPECT_NE(share_a_face(m, 1, 4), share_a_face(m, 2, 3));
+  // The reported drop is the exact change of the total area (to rounding).
+  EXPECT_GT(info.area_drop, 0);
+  EXPECT_NEAR(area - total_area(m), info.area_drop, 1e-12 * area);
+  // The new film is the rhombus with diagonals p and the edge's length 0.5.
+  double film = 0;
+  for (FaceId f : m.faces()) {
+    const FaceLabels l = m.labels(f);
+    if (l.touches(info.w_i) && l.touches(info.w_j)) film += face_area(m, f);
+  }
+  EXPECT_NEAR(film, 0.5 * p * 0.5, 1e-15);
+  // The copies straddle the old midpoint, p apart and perpendicular to the edge, with the mean
+  // of the ends' velocities.
+  const Vec3 c0 = m.position(VertexId(info.copy0));
+  const Vec3 c1 = m.position(VertexId(info.copy1));
+  EXPECT_NEAR((c0 - c1).norm(), p, 1e-15);
+  EXPECT_NEAR((0.5 * (c0 + c1) - Vec3(0, 0, 0.25)).norm(), 0.0, 1e-15);
+  EXPECT_NEAR((c0 - c1).z(), 0.0, 1e-15);
+  EXPECT_EQ(m.velocity(VertexId(info.copy0)), Vec3(0.1, 0, 0.2));
+  // The old edge is gone; its ends and the copies are joined by Plateau borders, and the copies
+  // by the new film.
+  EXPECT_EQ(faces_on_edge(m, a, b), 0);
+  for (Index c : {info.copy0, info.copy1}) {
+    EXPECT_EQ(faces_on_edge(m, a, c), 3);
+    EXPECT_EQ(faces_on_edge(m, b, c), 3);
+  }
+  EXPECT_EQ(faces_on_edge(m, info.copy0, info.copy1), 2);
+  // Volumes move only by the tetrahedra the split faces sweep (each corner moves p/2).
+  const auto after = region_volumes(m);
+  for (Label r = 1; r <= 4; ++r) {
+    const auto k = static_cast<std::size_t>(r);
+    EXPECT_LE(std::abs(after[k] - vol[k]), p / 6.0 * edge_area[r] + 1e-15) << r;
+  }
+}
+
+TEST(EdgeT1, PassOpensEveryFourFilmEdgeAndVertexPopsFinish) {
+  FoamMesh m = cells(2, 2, 1, 2);
+  const double area = total_area(m);
+  FaceGrid grid(m, 1.0);
+  std::vector<std::string> log;
+  std::map<std::string, std::int64_t> refused;
+  // The axis is two edges of four films; nothing else has more than three.
+  EXPECT_EQ(pop_edges(m, popping(0.1), RewriteRules{}, &grid, &log, &refused), 2);
+  ASSERT_NO_THROW(m.validate(kFull));
+  EXPECT_TRUE(refused.empty());
+  ASSERT_EQ(log.size(), 2u);
+  EXPECT_NE(log[0].find("of 4 films opened into a film between regions"), std::string::npos) << log[0];
+  EXPECT_EQ(max_faces_per_edge(m), 3);
+  EXPECT_EQ(pop_edges(m, popping(0.1), RewriteRules{}, &grid), 0);
+  // The middle vertex may still be a point contact of two cells: vertex pops take it from here.
+  std::vector<double> bound;
+  pop_until_quiet(m, popping(0.1), bound);
+  EXPECT_EQ(max_faces_per_edge(m), 3);
+  for (Index v = 0; v < m.vertex_slots(); ++v) EXPECT_FALSE(pop_candidate(m, v)) << v;
+  EXPECT_LT(total_area(m), area);
+}
+
+TEST(EdgeT1, WireEdgesStayAndAConstrainedEndStaysPut) {
+  FoamMesh m = cells(2, 2, 1, 2);
+  const Index a = vertex_at(m, Vec3(0, 0, 0));
+  const Index b = vertex_at(m, Vec3(0, 0, 0.5));
+  ASSERT_GE(a, 0);
+  ASSERT_GE(b, 0);
+  {
+    FoamMesh c = m;
+    c.set_constrained(VertexId(a), true);
+    c.set_constrained(VertexId(b), true);
+    EXPECT_FALSE(edge_pop_candidate(c, a, b, 4));
+    FaceGrid g(c, 1.0);
+    EXPECT_EQ(pop_edge(c, a, b, popping(0.1), RewriteRules{}, &g), "both ends constrained");
+  }
+  {
+    FoamMesh c = m;
+    c.vertex_attribute("welded")[static_cast<std::size_t>(b)] = 2;
+    PopOptions prot = popping(0.1);
+    prot.protect_attribute = "welded";
+    FaceGrid g(c, 1.0);
+    EXPECT_EQ(pop_edge(c, a, b, prot, RewriteRules{}, &g), "protected");
+  }
+  m.set_constrained(VertexId(b), true);
+  const Vec3 xb = m.position(VertexId(b));
+  FaceGrid grid(m, 1.0);
+  ASSERT_EQ(pop_edge(m, a, b, popping(0.1), RewriteRules{}, &grid), "");
+  ASSERT_NO_THROW(m.validate(kFull));
+  EXPECT_TRUE(m.constrained(VertexId(b)));
+  EXPECT_EQ(m.position(VertexId(b)), xb);
+}
