@@ -2,6 +2,14 @@
 // (typically a short edge between two vertices where five cells meet, whose pops would each add a
 // new junction and raise the area).
 //
+// Plateau's laws allow no edge of four films, and such an edge is unstable in a real foam: in any
+// cross-section, opening the fourfold point into two threefold ones joined by a short film lowers
+// the length. On a mesh the faces beside the edge are often long and thin across it (the edge is
+// short, its neighbours are not), so moving only the midpoint captures little of that drop, and the
+// opened mesh can even have slightly more area than before. The flow cannot remove the edge by
+// itself either, so the cut with the largest drop is taken whatever its sign; the new film is
+// longer than the T1 collapse length, and the flow then widens it.
+//
 // Construction: the faces around edge (a, b), in angular order, are cut into two arcs of at least
 // two faces each at two wedges W_i and W_j. The edge's midpoint m becomes two vertices m ± (p/2)·d,
 // d perpendicular to the edge and pointing to the first arc; every face (a, b, x) is split into
@@ -32,7 +40,8 @@ struct EdgePlan {
   Rewrite rewrite;
   Label w_i = -1;
   Label w_j = -1;
-  double area_drop = 0;
+  double area_drop = 0;  ///< may be negative: see pop_edge()
+  double pull = 0;       ///< distance between the two copies
 };
 
 bool protected_vertex(const FoamMesh& mesh, Index v, const PopOptions& options) {
@@ -109,7 +118,7 @@ std::string plan_edge_pop(const FoamMesh& mesh, Index a, Index b, const std::vec
   plan.w_i = plus;
   plan.w_j = minus;
   plan.area_drop = before - after;
-  if (!(plan.area_drop > 1e-12 * before)) return "would not lower the area";
+  plan.pull = pull_apart;
   return {};
 }
 
@@ -146,8 +155,14 @@ std::string pop_edge(FoamMesh& mesh, Index a, Index b, const PopOptions& options
   // Cut wedges i < j (wedge q lies between faces q and q+1): arc 0 is faces i+1 .. j, arc 1 the
   // rest; each arc needs two faces, or the new film would lie along an old one.
   std::vector<EdgePlan> plans;
-  std::string why = "no cut of the edge's faces lowers the area";
+  std::string why = "no cut of the edge's faces can be built";
   const double angles[] = {0.0, 0.25, -0.25, 0.5, -0.5};
+  // Beside a short edge the faces are often thin across it, and moving the midpoint the full p/2
+  // would fold them: shorter pulls are tried too, down to the smallest the options allow.
+  std::vector<double> pulls{options.pull_apart};
+  for (double f : {0.8, 0.64}) {
+    if (f * options.pull_apart >= options.min_pull_apart) pulls.push_back(f * options.pull_apart);
+  }
   for (std::size_t i = 0; i < k; ++i) {
     for (std::size_t j = i + 2; j < k; ++j) {
       if (j - i > k - 2) continue;
@@ -160,19 +175,28 @@ std::string pop_edge(FoamMesh& mesh, Index a, Index b, const PopOptions& options
       }
       if (!(d.norm() > 1e-12)) continue;
       d.normalize();
-      for (double t : angles) {
-        EdgePlan p;
-        const std::string w = plan_edge_pop(mesh, a, b, around, side, rotate_about(d, e, t), options.pull_apart, p);
-        if (w.empty()) {
-          plans.push_back(std::move(p));
-        } else {
-          why = w;
+      for (double pull : pulls) {
+        for (double t : angles) {
+          EdgePlan p;
+          const std::string w = plan_edge_pop(mesh, a, b, around, side, rotate_about(d, e, t), pull, p);
+          if (w.empty()) {
+            plans.push_back(std::move(p));
+          } else {
+            why = w;
+          }
         }
       }
     }
   }
-  std::stable_sort(plans.begin(), plans.end(),
-                   [](const EdgePlan& x, const EdgePlan& y) { return x.area_drop > y.area_drop; });
+  // Cuts that lower the area first, the longest pull among them (the further the new film is from
+  // the collapse length, the less likely the flow folds it back), then the largest drop; if none
+  // lowers it, the smallest rise.
+  std::stable_sort(plans.begin(), plans.end(), [](const EdgePlan& x, const EdgePlan& y) {
+    const bool px = x.area_drop > 0, py = y.area_drop > 0;
+    if (px != py) return px;
+    if (px && x.pull != y.pull) return x.pull > y.pull;
+    return x.area_drop > y.area_drop;
+  });
   RewriteRules pop_rules = rules;
   pop_rules.min_area *= options.min_area_factor;
   for (const EdgePlan& p : plans) {
@@ -204,8 +228,8 @@ int pop_edges(FoamMesh& mesh, const PopOptions& options, const RewriteRules& rul
     if (log) {
       std::ostringstream os;
       os << "T1: edge " << a << "-" << b << " of " << edges.valence(e) << " films opened into a film between regions "
-         << info.w_i << " and " << info.w_j << " (vertices " << info.copy0 << ", " << info.copy1 << "; area -"
-         << info.area_drop << ")";
+         << info.w_i << " and " << info.w_j << " (vertices " << info.copy0 << ", " << info.copy1 << "; area "
+         << (info.area_drop >= 0 ? "-" : "+") << std::abs(info.area_drop) << ")";
       log->push_back(os.str());
     }
   }

@@ -35,6 +35,9 @@ struct PopOptions {
   /// directions spread over the sphere are tried, and the one that lowers the area most is taken
   /// (0 = the centroid direction only).
   int direction_samples = 48;
+  /// Edge pops also try 0.8 and 0.64 of pull_apart where that is at least this (absolute); the
+  /// tracker keeps it above the collapse length that would undo a pop.
+  double min_pull_apart = 0;
 };
 
 /// What a committed pop did.
@@ -84,7 +87,7 @@ struct EdgePopInfo {
   Label w_j = -1;
   Index copy0 = -1;  ///< the two vertices that replace the edge's midpoint
   Index copy1 = -1;
-  double area_drop = 0;  ///< area of the affected faces before minus after (> 0)
+  double area_drop = 0;  ///< area of the affected faces before minus after (may be < 0)
 };
 
 /// True if edge (a, b) with `faces` faces carries four or more films and is not between two
@@ -95,9 +98,11 @@ bool edge_pop_candidate(const FoamMesh& mesh, Index a, Index b, Index faces);
 /// cut at two wedges into two arcs of at least two faces; the midpoint becomes two vertices
 /// m ± (p/2)·d (d perpendicular to the edge, towards the first arc's faces, and turned by up to
 /// ±0.5 rad about the edge), each face is split at its arc's copy, and the rhombus a, c0, b, c1
-/// becomes a film between the two cut wedges' regions. Every cut and direction is tried; the one
-/// lowering the area most that passes check_rewrite (minimum area scaled as for vertex pops) is
-/// committed. The copies take the average of a's and b's velocity and attributes. Refused when
+/// becomes a film between the two cut wedges' regions. Every cut, direction and pull is tried;
+/// among those that lower the area the longest pull and then the largest drop wins, and if none
+/// does, the smallest rise (a four-film edge breaks Plateau's laws and the flow cannot open it;
+/// see edge_pop.cpp); the first in that order that passes check_rewrite (minimum area scaled as
+/// for vertex pops) is committed. The copies take the average of a's and b's velocity and attributes. Refused when
 /// both ends are constrained or either is protected. A region's volume changes by at most
 /// (p/6) × the area of its faces at the edge. Returns "" after committing, else the reason.
 std::string pop_edge(FoamMesh& mesh, Index a, Index b, const PopOptions& options, const RewriteRules& rules,

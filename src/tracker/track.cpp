@@ -222,6 +222,7 @@ TrackerReport track(FoamMesh& mesh, const TrackerSettings& s) {
   if (topology_t1) {
     PopOptions po;
     po.pull_apart = s.t1_distance;
+    po.min_pull_apart = 1.2 * s.t1_collapse;
     for (int pass = 0; pass < 10; ++pass) {
       std::map<std::string, std::int64_t> refused;
       int popped = pop_vertices(mesh, po, rules, &grid, &rep.events, &refused);
