@@ -220,10 +220,15 @@ TEST(TopologyAcceptance, FoamBurstsOneBubbleAfterAnother) {
   EXPECT_LE(s["max_volume_drift"].get<double>(), 1e-3);
 }
 
-TEST(TopologyAcceptance, SmallLatticeRearrangesByT1) {
-  // The 3 × 3 × 3 lattice within the CI budget (the 5 × 5 × 5 run is documented in the README).
-  const json s = run_scene("lattice", "--set mesh.cells=3");
+TEST(TopologyAcceptance, SmallLatticeRearrangesIntoPlateausLaws) {
+  // The shipped lattice scene at 3 × 3 × 3 cells and 300 steps, within the CI budget (the 5 × 5 × 5
+  // run is documented in the README with its numbers). Borders are refined from step 150, as
+  // shipped, so the chord bias of the measured angles is small; the limits are the 5 × 5 × 5
+  // scene's own.
+  const json s = run_scene("lattice", "--set mesh.cells=3 --steps 300");
   EXPECT_GT(s["topology_events"]["t1"].get<int>(), 0);
   EXPECT_EQ(s["max_faces_per_edge"].get<int>(), 3);
+  EXPECT_LE(s["triple_angle_rms_deg"].get<double>(), 2.0);
+  EXPECT_LE(s["quad_angle_rms_deg"].get<double>(), 3.0);
   EXPECT_LE(s["max_volume_drift"].get<double>(), 1e-3);
 }
