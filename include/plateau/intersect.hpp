@@ -2,6 +2,7 @@
 // Every answer is decided with exact predicates on the double coordinates (no tolerances).
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <span>
 #include <utility>
@@ -21,6 +22,12 @@ namespace plateau {
 /// cover. A triangle that repeats an index and whose distinct vertices are all shared lies inside
 /// the shared hull and never intersects. Indices must be valid and coordinates finite.
 bool triangles_intersect(const Tri& a, const Tri& b, std::span<const Vec3> pos);
+
+/// The same test with the corners' positions given directly: `a` and `b` hold vertex keys (equal
+/// key = shared vertex; the key's positions in `pa` and `pb` must then be equal) and `pa[k]`,
+/// `pb[k]` the position of corner k. Coordinates must be finite.
+bool triangles_intersect(const Tri& a, const std::array<Vec3, 3>& pa, const Tri& b,
+                         const std::array<Vec3, 3>& pb);
 
 /// Exact: true iff the closed segment [p, q] and the closed triangle (a, b, c) have a common point.
 /// Either may be degenerate (a point, or a triangle with collinear corners).

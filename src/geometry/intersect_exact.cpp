@@ -356,8 +356,9 @@ bool contains(const Tri& t, Index v) {
   return t[0] == v || t[1] == v || t[2] == v;
 }
 
-/// triangles_intersect without argument checks.
-bool intersect_unchecked(const Tri& ta, const Tri& tb, std::span<const Vec3> pos) {
+/// triangles_intersect without argument checks; `pos(v)` gives the position of vertex v.
+template <class Pos>
+bool intersect_with(const Tri& ta, const Tri& tb, const Pos& pos) {
   Index shared[3];
   int ns = 0;
   for (int k = 0; k < 3; ++k) {
@@ -367,8 +368,8 @@ bool intersect_unchecked(const Tri& ta, const Tri& tb, std::span<const Vec3> pos
     if (!seen && contains(tb, v)) shared[ns++] = v;
   }
   if (ns == 0) {
-    const Point a[3] = {to_point(pos[ta[0]]), to_point(pos[ta[1]]), to_point(pos[ta[2]])};
-    const Point b[3] = {to_point(pos[tb[0]]), to_point(pos[tb[1]]), to_point(pos[tb[2]])};
+    const Point a[3] = {to_point(pos(ta[0])), to_point(pos(ta[1])), to_point(pos(ta[2]))};
+    const Point b[3] = {to_point(pos(tb[0])), to_point(pos(tb[1])), to_point(pos(tb[2]))};
     return disjoint_vertices_intersect(a, b);
   }
   if (ns == 3) return true;
@@ -376,9 +377,9 @@ bool intersect_unchecked(const Tri& ta, const Tri& tb, std::span<const Vec3> pos
   if (ns == 1) {
     const auto ra = others(ta, shared[0]);
     const auto rb = others(tb, shared[0]);
-    return shared_vertex_intersect(to_point(pos[shared[0]]), to_point(pos[ra[0]]),
-                                   to_point(pos[ra[1]]), to_point(pos[rb[0]]),
-                                   to_point(pos[rb[1]]));
+    return shared_vertex_intersect(to_point(pos(shared[0])), to_point(pos(ra[0])),
+                                   to_point(pos(ra[1])), to_point(pos(rb[0])),
+                                   to_point(pos(rb[1])));
   }
   // Two shared, and each triangle has a third distinct vertex.
   const auto third = [&shared](const Tri& t) {
@@ -387,8 +388,12 @@ bool intersect_unchecked(const Tri& ta, const Tri& tb, std::span<const Vec3> pos
     }
     return t[0];
   };
-  return shared_edge_intersect(to_point(pos[shared[0]]), to_point(pos[shared[1]]),
-                               to_point(pos[third(ta)]), to_point(pos[third(tb)]));
+  return shared_edge_intersect(to_point(pos(shared[0])), to_point(pos(shared[1])),
+                               to_point(pos(third(ta))), to_point(pos(third(tb))));
+}
+
+bool intersect_unchecked(const Tri& ta, const Tri& tb, std::span<const Vec3> pos) {
+  return intersect_with(ta, tb, [pos](Index v) -> const Vec3& { return pos[v]; });
 }
 
 void check_triangle(const Tri& t, std::span<const Vec3> pos) {
@@ -495,6 +500,25 @@ bool triangles_intersect(const Tri& a, const Tri& b, std::span<const Vec3> pos) 
   check_triangle(a, pos);
   check_triangle(b, pos);
   return intersect_unchecked(a, b, pos);
+}
+
+bool triangles_intersect(const Tri& a, const std::array<Vec3, 3>& pa, const Tri& b,
+                         const std::array<Vec3, 3>& pb) {
+  for (int k = 0; k < 3; ++k) {
+    PLATEAU_ASSERT(pa[k].allFinite(), "vertex " + std::to_string(a[k]) + " is not finite");
+    PLATEAU_ASSERT(pb[k].allFinite(), "vertex " + std::to_string(b[k]) + " is not finite");
+  }
+  // Each corner's position by its key: a's own corners first, then b's.
+  const auto pos = [&](Index v) -> const Vec3& {
+    for (int k = 0; k < 3; ++k) {
+      if (a[k] == v) return pa[k];
+    }
+    for (int k = 0; k < 2; ++k) {
+      if (b[k] == v) return pb[k];
+    }
+    return pb[2];
+  };
+  return intersect_with(a, b, pos);
 }
 
 bool segment_intersects_triangle(const Vec3& p, const Vec3& q, const Vec3& a, const Vec3& b,

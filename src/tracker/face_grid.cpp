@@ -31,17 +31,23 @@ void FaceGrid::insert(const FoamMesh& mesh, Index face) {
   const auto a = coord(lo);
   const auto b = coord(hi);
   // Degenerate giant faces would flood the grid; cap the span (they are refused anyway).
-  if ((b[0] - a[0] + 1) * (b[1] - a[1] + 1) * (b[2] - a[2] + 1) > 4096) return;
+  if ((b[0] - a[0] + 1) * (b[1] - a[1] + 1) * (b[2] - a[2] + 1) > kMaxCells) return;
   for (auto i = a[0]; i <= b[0]; ++i)
     for (auto j = a[1]; j <= b[1]; ++j)
       for (auto k = a[2]; k <= b[2]; ++k) cells_[key(i, j, k)].push_back(face);
+}
+
+std::span<const Index> FaceGrid::cell_faces(std::int64_t i, std::int64_t j, std::int64_t k) const {
+  const auto it = cells_.find(key(i, j, k));
+  if (it == cells_.end()) return {};
+  return it->second;
 }
 
 std::vector<Index> FaceGrid::query(const FoamMesh& mesh, const Vec3& lo, const Vec3& hi) const {
   std::vector<Index> out;
   const auto a = coord(lo);
   const auto b = coord(hi);
-  if ((b[0] - a[0] + 1) * (b[1] - a[1] + 1) * (b[2] - a[2] + 1) > 4096) {
+  if ((b[0] - a[0] + 1) * (b[1] - a[1] + 1) * (b[2] - a[2] + 1) > kMaxCells) {
     for (FaceId f : mesh.faces()) out.push_back(f.idx);
     return out;
   }

@@ -3,6 +3,9 @@
 // skipped by the caller (FoamMesh::alive).
 #pragma once
 
+#include <array>
+#include <cstdint>
+#include <span>
 #include <unordered_map>
 #include <vector>
 
@@ -18,6 +21,14 @@ class FaceGrid {
   /// Live faces whose box may overlap the box [lo, hi] (sorted, unique).
   std::vector<Index> query(const FoamMesh& mesh, const Vec3& lo, const Vec3& hi) const;
   [[nodiscard]] double cell() const { return cell_; }
+  /// Integer coordinates of the cell holding point x.
+  [[nodiscard]] std::array<std::int64_t, 3> cell_of(const Vec3& x) const { return coord(x); }
+  /// The entries of cell (i, j, k): faces whose box met the cell when inserted, live or removed,
+  /// a face possibly more than once (empty if the cell holds none).
+  [[nodiscard]] std::span<const Index> cell_faces(std::int64_t i, std::int64_t j, std::int64_t k) const;
+  /// Boxes spanning more cells than this are not inserted, and queries over more cells return
+  /// every live face.
+  static constexpr std::int64_t kMaxCells = 4096;
 
  private:
   using Key = std::uint64_t;

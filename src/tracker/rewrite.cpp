@@ -3,7 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <numbers>
-#include <unordered_set>
+#include <cstdint>
 
 #include "plateau/error.hpp"
 #include "plateau/geometry.hpp"
@@ -58,11 +58,141 @@ struct Preview {
   }
 };
 
+/// A small set of face ids, sorted for lookups.
+class SortedIds {
+ public:
+  explicit SortedIds(std::vector<Index> ids) : ids_(std::move(ids)) {
+    std::sort(ids_.begin(), ids_.end());
+    ids_.erase(std::unique(ids_.begin(), ids_.end()), ids_.end());
+  }
+  [[nodiscard]] bool count(Index f) const { return std::binary_search(ids_.begin(), ids_.end(), f); }
+
+ private:
+  std::vector<Index> ids_;
+};
+
+/// A face whose geometry the rewrite changes, as it will be: vertex keys (new vertices negative),
+/// corner positions, bounding box and the range of grid cells the box meets.
+struct ChangedFace {
+  std::array<Index, 3> v;
+  std::array<Vec3, 3> p;
+  Vec3 lo;
+  Vec3 hi;
+  std::array<std::int64_t, 3> cell_lo;
+  std::array<std::int64_t, 3> cell_hi;
+};
+
+std::int64_t cell_count(const std::array<std::int64_t, 3>& a, const std::array<std::int64_t, 3>& b) {
+  return (b[0] - a[0] + 1) * (b[1] - a[1] + 1) * (b[2] - a[2] + 1);
+}
+
+/// Exact test of changed face `c` against a face that stays (corners `t` at `q`), after the
+/// closed boxes are found to meet.
+bool changed_meets(const ChangedFace& c, const Tri& t, const std::array<Vec3, 3>& q, const Vec3& lo,
+                   const Vec3& hi) {
+  if ((lo.array() > c.hi.array()).any() || (hi.array() < c.lo.array()).any()) return false;
+  return triangles_intersect(c.v, c.p, t, q);
+}
+
+/// True if a changed face meets a face that stays, or another changed face. A changed face is
+/// tested against the faces the grid lists in the cells its box meets (every live face if that
+/// is more than FaceGrid::kMaxCells cells), less the removed faces and those of moved vertices
+/// (which are among the changed faces), once the boxes meet.
+bool crosses_other_films(const FoamMesh& mesh, const Preview& pv, const std::vector<std::array<Index, 3>>& faces,
+                         const SortedIds& removed, const FaceGrid& grid) {
+  std::vector<Index> moved;
+  for (const auto& [v, p] : pv.moves)
+    for (Index f : mesh.vertex_faces(VertexId(v))) moved.push_back(f);
+  const SortedIds moved_faces(std::move(moved));
+  std::vector<ChangedFace> changed(faces.size());
+  bool small = changed.size() <= 64;
+  std::array<std::int64_t, 3> all_lo{}, all_hi{};
+  for (std::size_t i = 0; i < changed.size(); ++i) {
+    ChangedFace& c = changed[i];
+    c.v = faces[i];
+    for (int k = 0; k < 3; ++k) c.p[k] = pv.position(c.v[k]);
+    c.lo = c.p[0];
+    c.hi = c.p[0];
+    for (int k = 1; k < 3; ++k) {
+      c.lo = c.lo.cwiseMin(c.p[k]);
+      c.hi = c.hi.cwiseMax(c.p[k]);
+    }
+    c.cell_lo = grid.cell_of(c.lo);
+    c.cell_hi = grid.cell_of(c.hi);
+    if (cell_count(c.cell_lo, c.cell_hi) > FaceGrid::kMaxCells) small = false;
+    for (int a = 0; a < 3; ++a) {
+      all_lo[a] = i == 0 ? c.cell_lo[a] : std::min(all_lo[a], c.cell_lo[a]);
+      all_hi[a] = i == 0 ? c.cell_hi[a] : std::max(all_hi[a], c.cell_hi[a]);
+    }
+  }
+  const auto stays = [&](Index f) { return !removed.count(f) && !moved_faces.count(f); };
+  const auto corners = [&](const Tri& t, std::array<Vec3, 3>& q, Vec3& lo, Vec3& hi) {
+    for (int k = 0; k < 3; ++k) q[k] = mesh.position(VertexId(t[k]));
+    lo = q[0];
+    hi = q[0];
+    for (int k = 1; k < 3; ++k) {
+      lo = lo.cwiseMin(q[k]);
+      hi = hi.cwiseMax(q[k]);
+    }
+  };
+  if (!changed.empty() && small && cell_count(all_lo, all_hi) <= FaceGrid::kMaxCells) {
+    // One sweep over the cells of all changed faces: each entry is marked with the changed faces
+    // whose cell range holds its cell, and each distinct face is then tested against those.
+    std::vector<std::pair<Index, std::uint64_t>> entries;
+    for (std::int64_t i = all_lo[0]; i <= all_hi[0]; ++i)
+      for (std::int64_t j = all_lo[1]; j <= all_hi[1]; ++j)
+        for (std::int64_t k = all_lo[2]; k <= all_hi[2]; ++k) {
+          std::uint64_t mask = 0;
+          for (std::size_t c = 0; c < changed.size(); ++c) {
+            const ChangedFace& cf = changed[c];
+            if (i >= cf.cell_lo[0] && i <= cf.cell_hi[0] && j >= cf.cell_lo[1] && j <= cf.cell_hi[1] &&
+                k >= cf.cell_lo[2] && k <= cf.cell_hi[2]) {
+              mask |= std::uint64_t{1} << c;
+            }
+          }
+          if (mask == 0) continue;
+          for (Index f : grid.cell_faces(i, j, k)) {
+            if (mesh.alive(FaceId(f))) entries.emplace_back(f, mask);
+          }
+        }
+    std::sort(entries.begin(), entries.end(), [](const auto& x, const auto& y) { return x.first < y.first; });
+    std::array<Vec3, 3> q;
+    Vec3 lo, hi;
+    for (std::size_t e = 0; e < entries.size();) {
+      const Index f = entries[e].first;
+      std::uint64_t mask = 0;
+      for (; e < entries.size() && entries[e].first == f; ++e) mask |= entries[e].second;
+      if (!stays(f)) continue;
+      const Tri& t = mesh.tri(FaceId(f));
+      corners(t, q, lo, hi);
+      for (std::size_t c = 0; c < changed.size(); ++c) {
+        if (((mask >> c) & 1u) && changed_meets(changed[c], t, q, lo, hi)) return true;
+      }
+    }
+  } else {
+    std::array<Vec3, 3> q;
+    Vec3 lo, hi;
+    for (const ChangedFace& c : changed) {
+      for (Index f : grid.query(mesh, c.lo, c.hi)) {
+        if (!stays(f)) continue;
+        const Tri& t = mesh.tri(FaceId(f));
+        corners(t, q, lo, hi);
+        if (changed_meets(c, t, q, lo, hi)) return true;
+      }
+    }
+  }
+  // Changed faces among themselves.
+  for (std::size_t i = 0; i < changed.size(); ++i)
+    for (std::size_t j = i + 1; j < changed.size(); ++j)
+      if (triangles_intersect(changed[i].v, changed[i].p, changed[j].v, changed[j].p)) return true;
+  return false;
+}
+
 }  // namespace
 
 std::string check_rewrite(const FoamMesh& mesh, const Rewrite& r, const RewriteRules& rules, const FaceGrid* grid) {
   const Preview pv(mesh, r);
-  std::unordered_set<Index> removed(r.remove_faces.begin(), r.remove_faces.end());
+  const SortedIds removed(r.remove_faces);
   for (Index f : r.remove_faces) {
     if (!mesh.alive(FaceId(f))) return "removes a face that does not exist";
   }
@@ -96,10 +226,13 @@ std::string check_rewrite(const FoamMesh& mesh, const Rewrite& r, const RewriteR
   }
   {
     // A face with several moved corners is checked once.
-    std::unordered_set<Index> seen;
+    const std::size_t first_moved = changed.size();
     for (const auto& [v, p] : r.moves) {
       for (Index f : mesh.vertex_faces(VertexId(v))) {
-        if (!removed.count(f) && seen.insert(f).second) changed.push_back({mesh.tri(FaceId(f)), f});
+        if (removed.count(f)) continue;
+        bool seen = false;
+        for (std::size_t k = first_moved; k < changed.size() && !seen; ++k) seen = changed[k].parent == f;
+        if (!seen) changed.push_back({mesh.tri(FaceId(f)), f});
       }
     }
   }
@@ -203,50 +336,10 @@ std::string check_rewrite(const FoamMesh& mesh, const Rewrite& r, const RewriteR
     }
   }
   if (rules.check_clearance && grid != nullptr) {
-    // Exact test of every changed face against every face that stays, in a local scratch
-    // position array (existing vertices keep their ids; new ones are appended).
-    std::vector<Vec3> pos;
-    std::vector<Index> local_of;  // scratch index → global id (or -1-k for new)
-    auto local = [&](Index g, std::unordered_map<Index, Index>& map) {
-      auto it = map.find(g);
-      if (it != map.end()) return it->second;
-      const Index id = static_cast<Index>(pos.size());
-      pos.push_back(pv.position(g));
-      map.emplace(g, id);
-      return id;
-    };
-    std::unordered_map<Index, Index> map;
-    std::unordered_set<Index> moved_faces;
-    for (const auto& [v, p] : r.moves)
-      for (Index f : mesh.vertex_faces(VertexId(v))) moved_faces.insert(f);
-    for (const Checked& c : changed) {
-      const Tri tc{local(c.v[0], map), local(c.v[1], map), local(c.v[2], map)};
-      Vec3 lo = pos[tc[0]], hi = pos[tc[0]];
-      for (int k = 1; k < 3; ++k) {
-        lo = lo.cwiseMin(pos[tc[k]]);
-        hi = hi.cwiseMax(pos[tc[k]]);
-      }
-      for (Index f : grid->query(mesh, lo, hi)) {
-        if (removed.count(f) || moved_faces.count(f)) continue;  // moved faces are in `changed`
-        const Tri& t = mesh.tri(FaceId(f));
-        // Boxes apart: no contact possible (closed boxes, so touching still goes to the exact test).
-        // Faces that stay and are not moved keep their current positions.
-        Vec3 flo = mesh.position(VertexId(t[0])), fhi = flo;
-        for (int k = 1; k < 3; ++k) {
-          flo = flo.cwiseMin(mesh.position(VertexId(t[k])));
-          fhi = fhi.cwiseMax(mesh.position(VertexId(t[k])));
-        }
-        if ((flo.array() > hi.array()).any() || (fhi.array() < lo.array()).any()) continue;
-        const Tri to{local(t[0], map), local(t[1], map), local(t[2], map)};
-        if (triangles_intersect(tc, to, pos)) return "would make films cross";
-      }
-    }
-    // Changed faces among themselves.
-    std::vector<Tri> ct;
-    for (const Checked& c : changed) ct.push_back({local(c.v[0], map), local(c.v[1], map), local(c.v[2], map)});
-    for (std::size_t i = 0; i < ct.size(); ++i)
-      for (std::size_t j = i + 1; j < ct.size(); ++j)
-        if (triangles_intersect(ct[i], ct[j], pos)) return "would make films cross";
+    std::vector<std::array<Index, 3>> faces;
+    faces.reserve(changed.size());
+    for (const Checked& c : changed) faces.push_back(c.v);
+    if (crosses_other_films(mesh, pv, faces, removed, *grid)) return "would make films cross";
   }
   return {};
 }
