@@ -17,6 +17,8 @@
 // set of sampled directions (the side a free face goes to depends on it), ranked by the exact area
 // change; pops whose new edge would carry four or more films rank last.
 #include <algorithm>
+#include <array>
+#include <cstdint>
 #include <cmath>
 #include <map>
 #include <numbers>
@@ -65,13 +67,90 @@ Vec3 centroid(const FoamMesh& mesh, Index f) {
          3.0;
 }
 
+/// What the pops of v share, whatever the region pair and direction: v's faces (ascending) with
+/// their corners, labels and centroids, the sum of their areas, and for each neighbour n (in index
+/// order) the faces of edge (v, n), as positions in `faces`, in angular order and in index order,
+/// with their orientation along n → v.
+struct PopSite {
+  struct Edge {
+    Index n = -1;
+    std::vector<std::size_t> around;
+    std::vector<std::size_t> faces;
+    std::vector<int> orientation;
+  };
+  Index v = -1;
+  Vec3 x = Vec3::Zero();
+  std::vector<Index> faces;
+  std::vector<Tri> tris;
+  std::vector<FaceLabels> labels;
+  std::vector<Vec3> centroids;
+  double before = 0;
+  std::vector<Edge> edges;
+};
+
+PopSite pop_site(const FoamMesh& mesh, Index v, std::span<const Index> faces) {
+  PopSite site;
+  site.v = v;
+  site.x = mesh.position(VertexId(v));
+  site.faces.assign(faces.begin(), faces.end());
+  for (Index f : faces) {
+    site.tris.push_back(mesh.tri(FaceId(f)));
+    site.labels.push_back(mesh.labels(FaceId(f)));
+    site.centroids.push_back(centroid(mesh, f));
+    site.before += face_area(mesh, FaceId(f));
+  }
+  std::vector<Index> ef;
+  for (VertexId n : mesh.vertex_neighbors(VertexId(v))) {
+    PopSite::Edge e;
+    e.n = n.idx;
+    ef.clear();
+    for (std::size_t i = 0; i < faces.size(); ++i) {
+      const Tri& tri = site.tris[i];
+      if (tri[0] == n.idx || tri[1] == n.idx || tri[2] == n.idx) {
+        ef.push_back(faces[i]);
+        e.faces.push_back(i);
+        e.orientation.push_back(edge_orientation(tri, n.idx, v));
+      }
+    }
+    for (const FaceAroundEdge& a : sort_faces_around_edge(mesh, v, n.idx, ef)) {
+      e.around.push_back(e.faces[static_cast<std::size_t>(std::find(ef.begin(), ef.end(), a.face) - ef.begin())]);
+    }
+    site.edges.push_back(std::move(e));
+  }
+  return site;
+}
+
 struct Plan {
-  Rewrite rewrite;
   Label s;
   Label t;
   double area_drop;
   std::size_t rung_faces;  ///< faces on the new edge (copy_s, copy_t)
+  std::array<Vec3, 2> copy;
+  std::vector<std::uint8_t> side;  ///< per face of the site: the copy it goes to
+  std::vector<std::pair<Index, FaceLabels>> rungs;  ///< (n, labels) of each triangle (n, copy 0, copy 1)
 };
+
+/// The rewrite of a plan: each face of v moves to its copy, then the new triangles follow.
+Rewrite plan_rewrite(const PopSite& site, const Plan& plan) {
+  Rewrite r;
+  for (const Vec3& p : plan.copy) {
+    Rewrite::NewVertex nv;
+    nv.weights = {{site.v, 1.0}};
+    nv.position = p;
+    r.new_vertices.push_back(nv);
+  }
+  for (std::size_t i = 0; i < site.faces.size(); ++i) {
+    Tri tri = site.tris[i];
+    for (int k = 0; k < 3; ++k) {
+      if (tri[k] == site.v) tri[k] = -1 - plan.side[i];
+    }
+    r.remove_faces.push_back(site.faces[i]);
+    r.add_faces.push_back({tri, site.labels[i], site.faces[i]});
+  }
+  for (const auto& [n, labels] : plan.rungs) r.add_faces.push_back({{n, -1, -2}, labels, -1});
+  r.remove_vertices = {site.v};
+  return r;
+}
 
 /// Unit direction from the area-weighted centroid of the faces at v bounding t to that of the faces
 /// bounding s (zero if there is none).
@@ -108,68 +187,56 @@ std::vector<Vec3> sphere_directions(int count) {
 }
 
 /// The pop of v separating regions s and t along unit direction d (copy 0, carrying s, moves by
-/// +p/2 d), or the reason it cannot be built. `faces` are v's faces, ascending.
-std::string plan_pop(const FoamMesh& mesh, Index v, std::span<const Index> faces, Label s, Label t,
-                     const Vec3& d, double pull_apart, Plan& plan) {
-  const Vec3& x = mesh.position(VertexId(v));
+/// +p/2 d), or the reason it cannot be built.
+std::string plan_pop(const FoamMesh& mesh, const PopSite& site, Label s, Label t, const Vec3& d,
+                     double pull_apart, Plan& plan) {
+  const Vec3& x = site.x;
+  const std::size_t nf = site.faces.size();
   // Copy 0 carries s, copy 1 carries t; other faces go to the side their centroid lies on.
-  std::map<Index, int> side;
-  for (Index f : faces) {
-    const FaceLabels l = mesh.labels(FaceId(f));
+  plan.side.resize(nf);
+  for (std::size_t i = 0; i < nf; ++i) {
+    const FaceLabels l = site.labels[i];
     if (l.touches(s)) {
-      side[f] = 0;
+      plan.side[i] = 0;
     } else if (l.touches(t)) {
-      side[f] = 1;
+      plan.side[i] = 1;
     } else {
-      side[f] = (centroid(mesh, f) - x).dot(d) >= 0 ? 0 : 1;
+      plan.side[i] = (site.centroids[i] - x).dot(d) >= 0 ? 0 : 1;
     }
   }
-  Rewrite& r = plan.rewrite;
-  r = Rewrite{};
-  const std::array<Vec3, 2> copy{x + 0.5 * pull_apart * d, x - 0.5 * pull_apart * d};
-  for (const Vec3& p : copy) {
-    Rewrite::NewVertex nv;
-    nv.weights = {{v, 1.0}};
-    nv.position = p;
-    r.new_vertices.push_back(nv);
-  }
-  double before = 0, after = 0;
-  for (Index f : faces) {
-    Tri tri = mesh.tri(FaceId(f));
-    before += face_area(mesh, FaceId(f));
+  plan.copy = {x + 0.5 * pull_apart * d, x - 0.5 * pull_apart * d};
+  plan.rungs.clear();
+  double after = 0;
+  for (std::size_t i = 0; i < nf; ++i) {
+    const Tri& tri = site.tris[i];
     std::array<Vec3, 3> p;
-    for (int k = 0; k < 3; ++k) {
-      if (tri[k] == v) {
-        tri[k] = -1 - side[f];
-        p[k] = copy[side[f]];
-      } else {
-        p[k] = mesh.position(VertexId(tri[k]));
-      }
-    }
+    for (int k = 0; k < 3; ++k) p[k] = tri[k] == site.v ? plan.copy[plan.side[i]] : mesh.position(VertexId(tri[k]));
     after += triangle_area(p[0], p[1], p[2]);
-    r.remove_faces.push_back(f);
-    r.add_faces.push_back({tri, mesh.labels(FaceId(f)), f});
   }
-  for (VertexId n : mesh.vertex_neighbors(VertexId(v))) {
-    std::vector<Index> ef;
-    for (Index f : faces) {
-      const Tri& tri = mesh.tri(FaceId(f));
-      if (tri[0] == n.idx || tri[1] == n.idx || tri[2] == n.idx) ef.push_back(f);
-    }
-    const auto around = sort_faces_around_edge(mesh, v, n.idx, ef);
+  std::vector<std::pair<Label, int>> balance;
+  for (const PopSite::Edge& e : site.edges) {
     int transitions = 0;
-    for (std::size_t k = 0; k < around.size(); ++k) {
-      transitions += side[around[k].face] != side[around[(k + 1) % around.size()].face];
+    for (std::size_t k = 0; k < e.around.size(); ++k) {
+      transitions += plan.side[e.around[k]] != plan.side[e.around[(k + 1) % e.around.size()]];
     }
     if (transitions == 0) continue;
     if (transitions > 2) return "the faces of an edge would alternate between the copies";
     // Orientation balance of the copy-0 faces along n → copy 0: the two open wedge regions.
-    std::map<Label, int> balance;
-    for (Index f : ef) {
-      if (side[f] != 0) continue;
-      const int o = edge_orientation(mesh.tri(FaceId(f)), n.idx, v);
-      balance[mesh.labels(FaceId(f)).back] += o;
-      balance[mesh.labels(FaceId(f)).front] -= o;
+    balance.clear();
+    const auto add = [&balance](Label label, int o) {
+      for (auto& [l, b] : balance) {
+        if (l == label) {
+          b += o;
+          return;
+        }
+      }
+      balance.emplace_back(label, o);
+    };
+    for (std::size_t k = 0; k < e.faces.size(); ++k) {
+      const std::size_t i = e.faces[k];
+      if (plan.side[i] != 0) continue;
+      add(site.labels[i].back, e.orientation[k]);
+      add(site.labels[i].front, -e.orientation[k]);
     }
     Label plus = -1, minus = -1;
     int open = 0;
@@ -181,15 +248,14 @@ std::string plan_pop(const FoamMesh& mesh, Index v, std::span<const Index> faces
     }
     if (open != 2 || plus < 0 || minus < 0) return "the split faces of an edge do not leave one wedge open";
     // Triangle (n, copy 0, copy 1) uses n → copy 0 forwards: its back must be `minus`.
-    r.add_faces.push_back({{n.idx, -1, -2}, FaceLabels{plus, minus}, -1});
-    after += triangle_area(mesh.position(n), copy[0], copy[1]);
+    plan.rungs.emplace_back(e.n, FaceLabels{plus, minus});
+    after += triangle_area(mesh.position(VertexId(e.n)), plan.copy[0], plan.copy[1]);
   }
-  r.remove_vertices = {v};
   plan.s = s;
   plan.t = t;
-  plan.area_drop = before - after;
-  plan.rung_faces = r.add_faces.size() - faces.size();
-  if (!(plan.area_drop > 1e-12 * before)) return "would not lower the area";
+  plan.area_drop = site.before - after;
+  plan.rung_faces = plan.rungs.size();
+  if (!(plan.area_drop > 1e-12 * site.before)) return "would not lower the area";
   return {};
 }
 
@@ -212,6 +278,7 @@ std::string pop_vertex(FoamMesh& mesh, Index v, const PopOptions& options, const
   std::vector<Index> faces(mesh.vertex_faces(VertexId(v)).begin(), mesh.vertex_faces(VertexId(v)).end());
   std::sort(faces.begin(), faces.end());
   const std::vector<Vec3> sampled = sphere_directions(options.direction_samples);
+  const PopSite site = pop_site(mesh, v, faces);
   std::vector<Plan> plans;
   std::string why = "every region pair is adjacent at the vertex";
   for (std::size_t i = 0; i < regions.size(); ++i) {
@@ -223,7 +290,7 @@ std::string pop_vertex(FoamMesh& mesh, Index v, const PopOptions& options, const
       dirs.insert(dirs.end(), sampled.begin(), sampled.end());
       for (const Vec3& d : dirs) {
         Plan p;
-        const std::string w = plan_pop(mesh, v, faces, regions[i], regions[j], d, options.pull_apart, p);
+        const std::string w = plan_pop(mesh, site, regions[i], regions[j], d, options.pull_apart, p);
         if (w.empty()) {
           plans.push_back(std::move(p));
         } else {
@@ -244,9 +311,10 @@ std::string pop_vertex(FoamMesh& mesh, Index v, const PopOptions& options, const
   });
   if (plans.size() > kMaxChecked) plans.resize(kMaxChecked);
   for (const Plan& p : plans) {
-    why = check_rewrite(mesh, p.rewrite, pop_rules, grid);
+    const Rewrite rewrite = plan_rewrite(site, p);
+    why = check_rewrite(mesh, rewrite, pop_rules, grid);
     if (!why.empty()) continue;
-    const RewriteResult res = commit_rewrite(mesh, p.rewrite, grid);
+    const RewriteResult res = commit_rewrite(mesh, rewrite, grid);
     if (info) *info = PopInfo{p.s, p.t, res.new_vertices[0], res.new_vertices[1], p.area_drop};
     return {};
   }
