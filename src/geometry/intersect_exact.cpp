@@ -356,6 +356,91 @@ bool contains(const Tri& t, Index v) {
   return t[0] == v || t[1] == v || t[2] == v;
 }
 
+// ---- floating-point separation filter ---------------------------------------------------------
+// Most pairs the callers test are neighbours whose far corners lie clearly on one side of the
+// other triangle's plane. The orientations below are evaluated in plain doubles with an error
+// bound far above the rounding error of this evaluation (about 8e-16 times the same sum of
+// absolute products), so a sign they report is the exact one; otherwise they report 0 and the
+// exact predicates decide. A pair is only ever cleared where the exact test answers "no
+// intersection" as well, so the answers do not change.
+
+/// The sign of the orientation of (p, q, r, s) if the double evaluation decides it, else 0. The
+/// convention is fixed for a given (p, q, r): only signs for the same three points are compared.
+int certain_orientation(const Vec3& p, const Vec3& q, const Vec3& r, const Vec3& s) {
+  const double adx = p.x() - s.x(), ady = p.y() - s.y(), adz = p.z() - s.z();
+  const double bdx = q.x() - s.x(), bdy = q.y() - s.y(), bdz = q.z() - s.z();
+  const double cdx = r.x() - s.x(), cdy = r.y() - s.y(), cdz = r.z() - s.z();
+  const double bc = bdy * cdz - bdz * cdy;
+  const double ca = cdy * adz - cdz * ady;
+  const double ab = ady * bdz - adz * bdy;
+  const double det = adx * bc + bdx * ca + cdx * ab;
+  const double sum = std::abs(adx) * (std::abs(bdy * cdz) + std::abs(bdz * cdy)) +
+                     std::abs(bdx) * (std::abs(cdy * adz) + std::abs(cdz * ady)) +
+                     std::abs(cdx) * (std::abs(ady * bdz) + std::abs(adz * bdy));
+  if (!(sum > 1e-280) || !std::isfinite(sum)) return 0;
+  const double bound = 1e-12 * sum;
+  if (det > bound) return 1;
+  if (det < -bound) return -1;
+  return 0;
+}
+
+/// True if every point in `pts` is certainly strictly on one side of the plane (a, b, c): the
+/// triangle (a, b, c) is then proper and meets their hull nowhere.
+template <std::size_t N>
+bool certainly_one_side(const Vec3& a, const Vec3& b, const Vec3& c, const std::array<const Vec3*, N>& pts) {
+  const int s0 = certain_orientation(a, b, c, *pts[0]);
+  if (s0 == 0) return false;
+  for (std::size_t k = 1; k < N; ++k) {
+    if (certain_orientation(a, b, c, *pts[k]) != s0) return false;
+  }
+  return true;
+}
+
+/// Coordinates of a point in the coordinate plane that drops axis `drop`.
+struct Flat {
+  double x;
+  double y;
+};
+Flat flatten(const Vec3& p, int drop) {
+  return drop == 0 ? Flat{p.y(), p.z()} : drop == 1 ? Flat{p.z(), p.x()} : Flat{p.x(), p.y()};
+}
+
+/// The sign of the 2D orientation of (p, q, r) if the double evaluation decides it, else 0.
+int certain_orientation(const Flat& p, const Flat& q, const Flat& r) {
+  const double ux = q.x - p.x, uy = q.y - p.y;
+  const double vx = r.x - p.x, vy = r.y - p.y;
+  const double l = ux * vy;
+  const double m = uy * vx;
+  const double sum = std::abs(l) + std::abs(m);
+  if (!(sum > 1e-280) || !std::isfinite(sum)) return 0;
+  const double det = l - m;
+  const double bound = 1e-12 * sum;
+  if (det > bound) return 1;
+  if (det < -bound) return -1;
+  return 0;
+}
+
+/// The axis to drop when projecting triangle (a, b, c): the largest component of its normal.
+int projection_axis(const Vec3& a, const Vec3& b, const Vec3& c) {
+  const Vec3 n = (b - a).cross(c - a).cwiseAbs();
+  return n.x() >= n.y() && n.x() >= n.z() ? 0 : (n.y() >= n.z() ? 1 : 2);
+}
+
+/// True if the line through p and q, in the projection, certainly has `r` strictly on one side and
+/// every point of `far` strictly on the other. Then the projections of a triangle with edge pq and
+/// corner r and of the hull of `far` (with p or q added, or the other end of a shared edge) meet
+/// only on the line, where the first triangle projects one to one: the triangles themselves meet
+/// only at what they share on it.
+template <std::size_t N>
+bool line_separates(const Flat& p, const Flat& q, const Flat& r, const std::array<Flat, N>& far) {
+  const int s = certain_orientation(p, q, r);
+  if (s == 0) return false;
+  for (const Flat& f : far) {
+    if (certain_orientation(p, q, f) != -s) return false;
+  }
+  return true;
+}
+
 /// triangles_intersect without argument checks; `pos(v)` gives the position of vertex v.
 template <class Pos>
 bool intersect_with(const Tri& ta, const Tri& tb, const Pos& pos) {
@@ -368,6 +453,25 @@ bool intersect_with(const Tri& ta, const Tri& tb, const Pos& pos) {
     if (!seen && contains(tb, v)) shared[ns++] = v;
   }
   if (ns == 0) {
+    // Disjoint if one triangle lies strictly on one side of the other's plane.
+    const Vec3 &a0 = pos(ta[0]), &a1 = pos(ta[1]), &a2 = pos(ta[2]);
+    const Vec3 &b0 = pos(tb[0]), &b1 = pos(tb[1]), &b2 = pos(tb[2]);
+    if (certainly_one_side(a0, a1, a2, std::array<const Vec3*, 3>{&b0, &b1, &b2}) ||
+        certainly_one_side(b0, b1, b2, std::array<const Vec3*, 3>{&a0, &a1, &a2})) {
+      return false;
+    }
+    // Or if, in a projection, a line through an edge of one separates the two (flat sheets).
+    {
+      const int drop = projection_axis(a0, a1, a2);
+      const std::array<Flat, 3> fa{flatten(a0, drop), flatten(a1, drop), flatten(a2, drop)};
+      const std::array<Flat, 3> fb{flatten(b0, drop), flatten(b1, drop), flatten(b2, drop)};
+      for (int k = 0; k < 3; ++k) {
+        if (line_separates(fa[k], fa[(k + 1) % 3], fa[(k + 2) % 3], fb) ||
+            line_separates(fb[k], fb[(k + 1) % 3], fb[(k + 2) % 3], fa)) {
+          return false;
+        }
+      }
+    }
     const Point a[3] = {to_point(pos(ta[0])), to_point(pos(ta[1])), to_point(pos(ta[2]))};
     const Point b[3] = {to_point(pos(tb[0])), to_point(pos(tb[1])), to_point(pos(tb[2]))};
     return disjoint_vertices_intersect(a, b);
@@ -377,6 +481,27 @@ bool intersect_with(const Tri& ta, const Tri& tb, const Pos& pos) {
   if (ns == 1) {
     const auto ra = others(ta, shared[0]);
     const auto rb = others(tb, shared[0]);
+    // Only the shared vertex in common if the far corners of one triangle lie strictly on one
+    // side of the other's plane.
+    const Vec3& v = pos(shared[0]);
+    const Vec3 &a1 = pos(ra[0]), &a2 = pos(ra[1]), &b1 = pos(rb[0]), &b2 = pos(rb[1]);
+    if (certainly_one_side(v, b1, b2, std::array<const Vec3*, 2>{&a1, &a2}) ||
+        certainly_one_side(v, a1, a2, std::array<const Vec3*, 2>{&b1, &b2})) {
+      return false;
+    }
+    // Or if, in a projection, the line of an edge at v separates the far corners.
+    {
+      const int drop = projection_axis(v, a1, a2);
+      const Flat fv = flatten(v, drop);
+      const Flat fa1 = flatten(a1, drop), fa2 = flatten(a2, drop);
+      const Flat fb1 = flatten(b1, drop), fb2 = flatten(b2, drop);
+      const std::array<Flat, 2> fa{fa1, fa2};
+      const std::array<Flat, 2> fb{fb1, fb2};
+      if (line_separates(fv, fa1, fa2, fb) || line_separates(fv, fa2, fa1, fb) ||
+          line_separates(fv, fb1, fb2, fa) || line_separates(fv, fb2, fb1, fa)) {
+        return false;
+      }
+    }
     return shared_vertex_intersect(to_point(pos(shared[0])), to_point(pos(ra[0])),
                                    to_point(pos(ra[1])), to_point(pos(rb[0])),
                                    to_point(pos(rb[1])));
@@ -388,6 +513,19 @@ bool intersect_with(const Tri& ta, const Tri& tb, const Pos& pos) {
     }
     return t[0];
   };
+  // Triangles on a common edge overlap beyond it only if they are coplanar.
+  const Vec3& u = pos(shared[0]);
+  const Vec3& w = pos(shared[1]);
+  const Vec3& a = pos(third(ta));
+  const Vec3& b = pos(third(tb));
+  if (certain_orientation(u, w, a, b) != 0) return false;
+  // Coplanar or nearly: apart beyond the edge if the third corners lie on opposite sides of it.
+  {
+    const int drop = projection_axis(u, w, a);
+    if (line_separates(flatten(u, drop), flatten(w, drop), flatten(a, drop), std::array<Flat, 1>{flatten(b, drop)})) {
+      return false;
+    }
+  }
   return shared_edge_intersect(to_point(pos(shared[0])), to_point(pos(shared[1])),
                                to_point(pos(third(ta))), to_point(pos(third(tb))));
 }
