@@ -32,9 +32,20 @@ void FaceGrid::insert(const FoamMesh& mesh, Index face) {
   const auto b = coord(hi);
   // Degenerate giant faces would flood the grid; cap the span (they are refused anyway).
   if ((b[0] - a[0] + 1) * (b[1] - a[1] + 1) * (b[2] - a[2] + 1) > kMaxCells) return;
+  // A face inserted again (its vertices moved) is already listed in the cells of its last range.
+  const auto f = static_cast<std::size_t>(face);
+  if (f >= ranges_.size()) ranges_.resize(f + 1);
+  const Range& last = ranges_[f];
+  const auto listed = [&last](std::int64_t i, std::int64_t j, std::int64_t k) {
+    return last.set && i >= last.lo[0] && i <= last.hi[0] && j >= last.lo[1] && j <= last.hi[1] && k >= last.lo[2] &&
+           k <= last.hi[2];
+  };
   for (auto i = a[0]; i <= b[0]; ++i)
     for (auto j = a[1]; j <= b[1]; ++j)
-      for (auto k = a[2]; k <= b[2]; ++k) cells_[key(i, j, k)].push_back(face);
+      for (auto k = a[2]; k <= b[2]; ++k) {
+        if (!listed(i, j, k)) cells_[key(i, j, k)].push_back(face);
+      }
+  ranges_[f] = Range{a, b, true};
 }
 
 std::span<const Index> FaceGrid::cell_faces(std::int64_t i, std::int64_t j, std::int64_t k) const {

@@ -34,8 +34,15 @@ class FaceGrid {
   using Key = std::uint64_t;
   [[nodiscard]] std::array<std::int64_t, 3> coord(const Vec3& x) const;
   static Key key(std::int64_t i, std::int64_t j, std::int64_t k);
+  /// The cell range a face was last listed in.
+  struct Range {
+    std::array<std::int64_t, 3> lo{};
+    std::array<std::int64_t, 3> hi{};
+    bool set = false;
+  };
   double cell_;
   std::unordered_map<Key, std::vector<Index>> cells_;
+  std::vector<Range> ranges_;
 };
 
 }  // namespace plateau

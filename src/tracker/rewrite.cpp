@@ -138,7 +138,12 @@ bool crosses_other_films(const FoamMesh& mesh, const Preview& pv, const std::vec
   if (!changed.empty() && small && cell_count(all_lo, all_hi) <= FaceGrid::kMaxCells) {
     // One sweep over the cells of all changed faces: each entry is marked with the changed faces
     // whose cell range holds its cell, and each distinct face is then tested against those.
-    std::vector<std::pair<Index, std::uint64_t>> entries;
+    // Per face slot, the changed faces it is to be tested against (kept between calls, all
+    // zero outside them), and the faces marked.
+    thread_local std::vector<std::uint64_t> marks;
+    thread_local std::vector<Index> marked;
+    if (marks.size() < static_cast<std::size_t>(mesh.face_slots())) marks.resize(static_cast<std::size_t>(mesh.face_slots()), 0);
+    marked.clear();
     for (std::int64_t i = all_lo[0]; i <= all_hi[0]; ++i)
       for (std::int64_t j = all_lo[1]; j <= all_hi[1]; ++j)
         for (std::int64_t k = all_lo[2]; k <= all_hi[2]; ++k) {
@@ -152,17 +157,23 @@ bool crosses_other_films(const FoamMesh& mesh, const Preview& pv, const std::vec
           }
           if (mask == 0) continue;
           for (Index f : grid.cell_faces(i, j, k)) {
-            if (mesh.alive(FaceId(f))) entries.emplace_back(f, mask);
+            if (!mesh.alive(FaceId(f))) continue;
+            std::uint64_t& m = marks[static_cast<std::size_t>(f)];
+            if (m == 0) marked.push_back(f);
+            m |= mask;
           }
         }
-    std::sort(entries.begin(), entries.end(), [](const auto& x, const auto& y) { return x.first < y.first; });
+    // The marks are cleared before any test, so the next call starts from zero whatever happens.
+    std::vector<std::pair<Index, std::uint64_t>> tests;
+    tests.reserve(marked.size());
+    for (Index f : marked) {
+      std::uint64_t& m = marks[static_cast<std::size_t>(f)];
+      if (stays(f)) tests.emplace_back(f, m);
+      m = 0;
+    }
     std::array<Vec3, 3> q;
     Vec3 lo, hi;
-    for (std::size_t e = 0; e < entries.size();) {
-      const Index f = entries[e].first;
-      std::uint64_t mask = 0;
-      for (; e < entries.size() && entries[e].first == f; ++e) mask |= entries[e].second;
-      if (!stays(f)) continue;
+    for (const auto& [f, mask] : tests) {
       const Tri& t = mesh.tri(FaceId(f));
       corners(t, q, lo, hi);
       for (std::size_t c = 0; c < changed.size(); ++c) {
