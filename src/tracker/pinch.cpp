@@ -9,6 +9,7 @@
 #include <numbers>
 #include <numeric>
 #include <set>
+#include <span>
 #include <sstream>
 
 #include "plateau/geometry.hpp"
@@ -166,11 +167,34 @@ std::string cut_loop(FoamMesh& mesh, const Loop& loop, const PinchSettings& s,
   return apply_rewrite(mesh, r, relaxed, grid);
 }
 
+/// Every vertex's neighbours (ascending, as FoamMesh::vertex_neighbors gives them), in one table.
+struct NeighborTable {
+  std::vector<std::size_t> start;
+  std::vector<Index> list;
+  explicit NeighborTable(const FoamMesh& mesh) { rebuild(mesh); }
+  void rebuild(const FoamMesh& mesh) {
+    start.assign(1, 0);
+    list.clear();
+    for (Index v = 0; v < mesh.vertex_slots(); ++v) {
+      if (mesh.alive(VertexId(v))) {
+        for (VertexId w : mesh.vertex_neighbors(VertexId(v))) list.push_back(w.idx);
+      }
+      start.push_back(list.size());
+    }
+  }
+  [[nodiscard]] std::span<const Index> of(Index v) const {
+    const auto k = static_cast<std::size_t>(v);
+    return {list.data() + start[k], start[k + 1] - start[k]};
+  }
+};
+
 }  // namespace
 
 PinchReport pinch_necks(FoamMesh& mesh, const PinchSettings& s, const RewriteRules& rules, FaceGrid* grid,
                         std::vector<std::string>* log) {
   PinchReport rep;
+  // The neighbour lists of the current mesh: built once, and again after each cut.
+  NeighborTable neighbors(mesh);
   for (Index a = 0; a < mesh.vertex_slots(); ++a) {
     if (!mesh.alive(VertexId(a)) || mesh.constrained(VertexId(a))) continue;
     FaceLabels pair;
@@ -182,14 +206,17 @@ PinchReport pinch_necks(FoamMesh& mesh, const PinchSettings& s, const RewriteRul
       return !mesh.constrained(VertexId(v)) && same_sheet(mesh, v, p) && p == pair;
     };
     const auto len = [&](Index u, Index v) { return (mesh.position(VertexId(u)) - mesh.position(VertexId(v))).norm(); };
-    const auto adjacent = [&](Index u, Index v) { return !mesh.edge_faces(VertexId(u), VertexId(v)).empty(); };
+    const auto adjacent = [&](Index u, Index v) {
+      for (Index f : mesh.vertex_faces(VertexId(u))) {
+        const Tri& t = mesh.tri(FaceId(f));
+        if (t[0] == v || t[1] == v || t[2] == v) return true;
+      }
+      return false;
+    };
     std::vector<Loop> loops;
-    const std::vector<VertexId> na = mesh.vertex_neighbors(VertexId(a));
-    for (VertexId bv : na) {
-      const Index b = bv.idx;
+    for (const Index b : neighbors.of(a)) {
       if (b <= a || len(a, b) >= s.cut_length || !usable(b)) continue;
-      for (VertexId cv : mesh.vertex_neighbors(bv)) {
-        const Index c = cv.idx;
+      for (const Index c : neighbors.of(b)) {
         if (c <= a || c == b || len(b, c) + len(a, b) >= s.cut_length || !usable(c)) continue;
         if (adjacent(a, c)) {
           bool is_face = false;
@@ -200,9 +227,12 @@ PinchReport pinch_necks(FoamMesh& mesh, const PinchSettings& s, const RewriteRul
           if (!is_face && b < c && len(a, b) + len(b, c) + len(c, a) < s.cut_length) loops.push_back({a, b, c});
           continue;
         }
-        for (VertexId dv : mesh.vertex_neighbors(cv)) {
-          const Index d = dv.idx;
-          if (d <= a || d == b || !adjacent(d, a) || adjacent(d, b) || !usable(d) || b > d) continue;
+        for (const Index d : neighbors.of(c)) {
+          if (d <= a || d == b || b > d) continue;
+          // The perimeter's partial sums only grow (rounding is monotone): past the cut length
+          // after three edges, the fourth cannot bring it back.
+          if (len(a, b) + len(b, c) + len(c, d) >= s.cut_length) continue;
+          if (!adjacent(d, a) || adjacent(d, b) || !usable(d)) continue;
           if (len(a, b) + len(b, c) + len(c, d) + len(d, a) < s.cut_length) loops.push_back({a, b, c, d});
         }
       }
@@ -219,6 +249,7 @@ PinchReport pinch_necks(FoamMesh& mesh, const PinchSettings& s, const RewriteRul
              << " edges and perimeter " << perimeter;
           log->push_back(os.str());
         }
+        neighbors.rebuild(mesh);
         break;  // the waist's vertices are gone
       }
       if (why != kNotANeck) {
