@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numbers>
 
 #include "plateau/geometry.hpp"
@@ -171,9 +172,43 @@ std::string collapse_edge(FoamMesh& mesh, Index a, Index b, const RewriteRules& 
   return apply_rewrite(mesh, r, rules, grid);
 }
 
+/// True if the angles at c and d opposite edge ab certainly add up to less than π (their
+/// cotangents certainly have a positive sum), so that no rounding of the angles puts the sum
+/// above π + 1e-9.
+bool certainly_delaunay(const Vec3& pa, const Vec3& pb, const Vec3& pc, const Vec3& pd) {
+  const auto cot = [&](const Vec3& apex) {
+    const Vec3 u = pa - apex;
+    const Vec3 w = pb - apex;
+    const double s = u.cross(w).norm();
+    return s > 0 ? u.dot(w) / s : std::numeric_limits<double>::quiet_NaN();
+  };
+  const double x = cot(pc);
+  const double y = cot(pd);
+  return std::isfinite(x) && std::isfinite(y) && x + y > 1e-12 * (std::abs(x) + std::abs(y));
+}
+
+/// True if some face of the mesh has both a and b.
+bool has_edge(const FoamMesh& mesh, Index a, Index b) {
+  for (Index f : mesh.vertex_faces(VertexId(a))) {
+    const Tri& t = mesh.tri(FaceId(f));
+    if (t[0] == b || t[1] == b || t[2] == b) return true;
+  }
+  return false;
+}
+
 std::string flip_edge(FoamMesh& mesh, Index a, Index b, const RewriteRules& rules, FaceGrid* grid) {
-  const auto faces = mesh.edge_faces(VertexId(a), VertexId(b));
-  if (faces.size() != 2) return "not a manifold edge";
+  // The faces of ab, ascending, gathered without allocating (most edges are looked at only to
+  // find them Delaunay already).
+  FaceId faces[2];
+  int count = 0;
+  for (Index f : mesh.vertex_faces(VertexId(a))) {
+    const Tri& t = mesh.tri(FaceId(f));
+    if (t[0] != b && t[1] != b && t[2] != b) continue;
+    if (count < 2) faces[count] = FaceId(f);
+    ++count;
+  }
+  if (count != 2) return "not a manifold edge";
+  if (faces[1].idx < faces[0].idx) std::swap(faces[0], faces[1]);
   FaceId f1 = faces[0];
   FaceId f2 = faces[1];
   if (edge_orientation(mesh.tri(f1), a, b) < 0) std::swap(f1, f2);
@@ -183,7 +218,7 @@ std::string flip_edge(FoamMesh& mesh, Index a, Index b, const RewriteRules& rule
   const Index c = opposite_vertex(mesh.tri(f1), a, b);
   const Index d = opposite_vertex(mesh.tri(f2), a, b);
   if (c == d) return "degenerate pair";
-  if (!mesh.edge_faces(VertexId(c), VertexId(d)).empty()) return "the flipped edge exists already";
+  if (has_edge(mesh, c, d)) return "the flipped edge exists already";
   const Vec3& pa = mesh.position(VertexId(a));
   const Vec3& pb = mesh.position(VertexId(b));
   const Vec3& pc = mesh.position(VertexId(c));
@@ -192,7 +227,9 @@ std::string flip_edge(FoamMesh& mesh, Index a, Index b, const RewriteRules& rule
   const Vec3 n1 = triangle_area_normal(pa, pb, pc).normalized();
   const Vec3 n2 = triangle_area_normal(pb, pa, pd).normalized();
   if (n1.dot(n2) < std::cos(20 * kDeg)) return "too curved to flip";
-  if (angle_at(pc, pa, pb) + angle_at(pd, pa, pb) <= std::numbers::pi + 1e-9) return "already Delaunay";
+  if (certainly_delaunay(pa, pb, pc, pd) || angle_at(pc, pa, pb) + angle_at(pd, pa, pb) <= std::numbers::pi + 1e-9) {
+    return "already Delaunay";
+  }
   Rewrite r;
   r.remove_faces = {f1.idx, f2.idx};
   r.add_faces.push_back({{a, d, c}, mesh.labels(f1), f1.idx});
