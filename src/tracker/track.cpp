@@ -80,17 +80,29 @@ double max_opposite_angle(const FoamMesh& mesh, Index a, Index b, std::span<cons
   return worst;
 }
 
-double min_fan_angle(const FoamMesh& mesh, Index v) {
-  double worst = std::numbers::pi;
+/// True if the smallest angle of the triangles at v (π if there is none) is below `limit` (rad).
+/// The arctangent of a corner is evaluated only where comparing its tangent with tan(limit) is
+/// too close to call.
+bool has_angle_below(const FoamMesh& mesh, Index v, double limit) {
+  const bool acute = limit > 0 && limit < 0.5 * std::numbers::pi;
+  const double t = acute ? std::tan(limit) : 0.0;
   for (Index f : mesh.vertex_faces(VertexId(v))) {
-    const Tri& t = mesh.tri(FaceId(f));
+    const Tri& tri = mesh.tri(FaceId(f));
     for (int k = 0; k < 3; ++k) {
-      const Vec3 u = mesh.position(VertexId(t[(k + 1) % 3])) - mesh.position(VertexId(t[k]));
-      const Vec3 w = mesh.position(VertexId(t[(k + 2) % 3])) - mesh.position(VertexId(t[k]));
-      worst = std::min(worst, std::atan2(u.cross(w).norm(), u.dot(w)));
+      const Vec3 u = mesh.position(VertexId(tri[(k + 1) % 3])) - mesh.position(VertexId(tri[k]));
+      const Vec3 w = mesh.position(VertexId(tri[(k + 2) % 3])) - mesh.position(VertexId(tri[k]));
+      const double sine = u.cross(w).norm();
+      const double cosine = u.dot(w);
+      if (acute && cosine > 0) {
+        if (sine < cosine * t * (1 - 1e-9)) return true;
+        if (sine > cosine * t * (1 + 1e-9)) continue;
+      } else if (acute && cosine < 0) {
+        continue;  // an obtuse angle
+      }
+      if (std::atan2(sine, cosine) < limit) return true;
     }
   }
-  return worst;
+  return std::numbers::pi < limit;
 }
 
 /// Target edge length at every vertex: L far from junctions, refined to `junction_ratio` × L on
@@ -260,7 +272,7 @@ TrackerReport track(FoamMesh& mesh, const TrackerSettings& s) {
     const double smooth_below = s.smoothing_angle_deg * std::numbers::pi / 180.0;
     for (Index v = 0; v < mesh.vertex_slots(); ++v) {
       if (!mesh.alive(VertexId(v)) || mesh.constrained(VertexId(v))) continue;
-      if (min_fan_angle(mesh, v) >= smooth_below) continue;
+      if (!has_angle_below(mesh, v, smooth_below)) continue;
       if (smooth_vertex(mesh, v, s.smoothing_weight, local(size_at(size, v, v)), &grid).empty()) ++rep.smoothed;
     }
   }
