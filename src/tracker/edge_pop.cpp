@@ -44,12 +44,6 @@ struct EdgePlan {
   double pull = 0;       ///< distance between the two copies
 };
 
-bool protected_vertex(const FoamMesh& mesh, Index v, const PopOptions& options) {
-  if (options.protect_attribute.empty()) return false;
-  const auto it = mesh.vertex_attributes().find(options.protect_attribute);
-  return it != mesh.vertex_attributes().end() && it->second[static_cast<std::size_t>(v)] > 0;
-}
-
 /// Rotates unit vector d (perpendicular to unit axis e) by angle t about e.
 Vec3 rotate_about(const Vec3& d, const Vec3& e, double t) {
   return std::cos(t) * d + std::sin(t) * e.cross(d);
@@ -133,7 +127,7 @@ bool edge_pop_candidate(const FoamMesh& mesh, Index a, Index b, Index faces) {
 std::string pop_edge(FoamMesh& mesh, Index a, Index b, const PopOptions& options, const RewriteRules& rules,
                      FaceGrid* grid, EdgePopInfo* info) {
   if (!mesh.alive(VertexId(a)) || !mesh.alive(VertexId(b))) return "no such edge";
-  if (protected_vertex(mesh, a, options) || protected_vertex(mesh, b, options)) return "protected";
+  if (pop_protected(mesh, a, options) || pop_protected(mesh, b, options)) return "protected";
   if (!(options.pull_apart > 0)) return "no pull-apart distance";
   std::vector<Index> ef;
   for (Index f : mesh.vertex_faces(VertexId(a))) {

@@ -55,12 +55,6 @@ std::set<RegionPair> adjacent_pairs(const FoamMesh& mesh, Index v) {
   return out;
 }
 
-bool is_protected(const FoamMesh& mesh, Index v, const PopOptions& options) {
-  if (options.protect_attribute.empty()) return false;
-  const auto it = mesh.vertex_attributes().find(options.protect_attribute);
-  return it != mesh.vertex_attributes().end() && it->second[static_cast<std::size_t>(v)] > 0;
-}
-
 Vec3 centroid(const FoamMesh& mesh, Index f) {
   const Tri& t = mesh.tri(FaceId(f));
   return (mesh.position(VertexId(t[0])) + mesh.position(VertexId(t[1])) + mesh.position(VertexId(t[2]))) /
@@ -261,6 +255,12 @@ std::string plan_pop(const FoamMesh& mesh, const PopSite& site, Label s, Label t
 
 }  // namespace
 
+bool pop_protected(const FoamMesh& mesh, Index v, const PopOptions& options) {
+  if (options.protect_attribute.empty()) return false;
+  const auto it = mesh.vertex_attributes().find(options.protect_attribute);
+  return it != mesh.vertex_attributes().end() && it->second[static_cast<std::size_t>(v)] > 0;
+}
+
 bool pop_candidate(const FoamMesh& mesh, Index v) {
   if (!mesh.alive(VertexId(v)) || mesh.constrained(VertexId(v))) return false;
   const std::size_t n = vertex_regions(mesh, VertexId(v)).size();
@@ -271,7 +271,7 @@ std::string pop_vertex(FoamMesh& mesh, Index v, const PopOptions& options, const
                        FaceGrid* grid, PopInfo* info) {
   if (!mesh.alive(VertexId(v))) return "no such vertex";
   if (mesh.constrained(VertexId(v))) return "constrained";
-  if (is_protected(mesh, v, options)) return "protected";
+  if (pop_protected(mesh, v, options)) return "protected";
   if (!(options.pull_apart > 0)) return "no pull-apart distance";
   const std::vector<Label> regions = vertex_regions(mesh, VertexId(v));
   const std::set<RegionPair> adjacent = adjacent_pairs(mesh, v);
@@ -326,7 +326,7 @@ int pop_vertices(FoamMesh& mesh, const PopOptions& options, const RewriteRules& 
   int pops = 0;
   const Index n = mesh.vertex_slots();
   for (Index v = 0; v < n; ++v) {
-    if (!pop_candidate(mesh, v) || is_protected(mesh, v, options)) continue;
+    if (!pop_candidate(mesh, v) || pop_protected(mesh, v, options)) continue;
     PopInfo info;
     const std::string why = pop_vertex(mesh, v, options, rules, grid, &info);
     if (!why.empty()) {

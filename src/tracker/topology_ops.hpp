@@ -49,6 +49,9 @@ struct PopInfo {
   double area_drop = 0;  ///< area of the affected faces before minus after (> 0)
 };
 
+/// True if `options` names a protection attribute and it is > 0 at v (no pop may move v).
+bool pop_protected(const FoamMesh& mesh, Index v, const PopOptions& options);
+
 /// True if v is free (not constrained) and the regions meeting at v do not all touch each other
 /// there: two regions are adjacent at v when a face incident to v separates them. A stable quad
 /// point (four regions, pairwise adjacent) and every manifold or Plateau-border vertex are not
