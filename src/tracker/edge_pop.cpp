@@ -64,7 +64,7 @@ std::string plan_edge_pop(const FoamMesh& mesh, Index a, Index b, const std::vec
     r.new_vertices.push_back(nv);
   }
   double before = 0, after = 0;
-  std::map<Label, int> balance;  // arc-0 faces along a → c0
+  WedgeBalance balance;  // arc-0 faces along a → c0
   for (std::size_t k = 0; k < around.size(); ++k) {
     const Index f = around[k].face;
     const Tri& tri = mesh.tri(FaceId(f));
@@ -88,29 +88,18 @@ std::string plan_edge_pop(const FoamMesh& mesh, Index a, Index b, const std::vec
     r.remove_faces.push_back(f);
     r.add_faces.push_back({left, l, f});
     r.add_faces.push_back({right, l, f});
-    if (side[k] == 0) {
-      const int o = edge_orientation(tri, a, b);
-      balance[l.back] += o;
-      balance[l.front] -= o;
-    }
+    if (side[k] == 0) balance.add_face(l, edge_orientation(tri, a, b));
   }
-  Label plus = -1, minus = -1;
-  int open = 0;
-  for (const auto& [label, bal] : balance) {
-    if (bal == 0) continue;
-    ++open;
-    if (bal == 1) plus = label;
-    if (bal == -1) minus = label;
-  }
-  if (open != 2 || plus < 0 || minus < 0) return "the arcs of the edge do not leave one wedge open";
-  // (a, c0, c1) uses a → c0 forwards, so its back is `minus`; (b, c1, c0) continues the same film
+  FaceLabels closing;
+  if (!balance.closing_labels(closing)) return "the arcs of the edge do not leave one wedge open";
+  // (a, c0, c1) uses a → c0 forwards, so its back is the `minus` wedge; (b, c1, c0) continues the same film
   // across (c0, c1) with the same orientation.
-  r.add_faces.push_back({{a, -1, -2}, FaceLabels{plus, minus}, -1});
-  r.add_faces.push_back({{b, -2, -1}, FaceLabels{plus, minus}, -1});
+  r.add_faces.push_back({{a, -1, -2}, closing, -1});
+  r.add_faces.push_back({{b, -2, -1}, closing, -1});
   after += triangle_area(mesh.position(VertexId(a)), copy[0], copy[1]) +
            triangle_area(mesh.position(VertexId(b)), copy[0], copy[1]);
-  plan.w_i = plus;
-  plan.w_j = minus;
+  plan.w_i = closing.front;
+  plan.w_j = closing.back;
   plan.area_drop = before - after;
   plan.pull = pull_apart;
   return {};

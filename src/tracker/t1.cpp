@@ -207,7 +207,7 @@ std::string plan_pop(const FoamMesh& mesh, const PopSite& site, Label s, Label t
     for (int k = 0; k < 3; ++k) p[k] = tri[k] == site.v ? plan.copy[plan.side[i]] : mesh.position(VertexId(tri[k]));
     after += triangle_area(p[0], p[1], p[2]);
   }
-  std::vector<std::pair<Label, int>> balance;
+  WedgeBalance balance;
   for (const PopSite::Edge& e : site.edges) {
     int transitions = 0;
     for (std::size_t k = 0; k < e.around.size(); ++k) {
@@ -217,32 +217,14 @@ std::string plan_pop(const FoamMesh& mesh, const PopSite& site, Label s, Label t
     if (transitions > 2) return "the faces of an edge would alternate between the copies";
     // Orientation balance of the copy-0 faces along n → copy 0: the two open wedge regions.
     balance.clear();
-    const auto add = [&balance](Label label, int o) {
-      for (auto& [l, b] : balance) {
-        if (l == label) {
-          b += o;
-          return;
-        }
-      }
-      balance.emplace_back(label, o);
-    };
     for (std::size_t k = 0; k < e.faces.size(); ++k) {
       const std::size_t i = e.faces[k];
-      if (plan.side[i] != 0) continue;
-      add(site.labels[i].back, e.orientation[k]);
-      add(site.labels[i].front, -e.orientation[k]);
+      if (plan.side[i] == 0) balance.add_face(site.labels[i], e.orientation[k]);
     }
-    Label plus = -1, minus = -1;
-    int open = 0;
-    for (const auto& [label, b] : balance) {
-      if (b == 0) continue;
-      ++open;
-      if (b == 1) plus = label;
-      if (b == -1) minus = label;
-    }
-    if (open != 2 || plus < 0 || minus < 0) return "the split faces of an edge do not leave one wedge open";
-    // Triangle (n, copy 0, copy 1) uses n → copy 0 forwards: its back must be `minus`.
-    plan.rungs.emplace_back(e.n, FaceLabels{plus, minus});
+    FaceLabels closing;
+    if (!balance.closing_labels(closing)) return "the split faces of an edge do not leave one wedge open";
+    // Triangle (n, copy 0, copy 1) uses n → copy 0 forwards: its back is the `minus` wedge.
+    plan.rungs.emplace_back(e.n, closing);
     after += triangle_area(mesh.position(VertexId(e.n)), plan.copy[0], plan.copy[1]);
   }
   plan.s = s;

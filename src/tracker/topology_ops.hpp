@@ -49,6 +49,46 @@ struct PopInfo {
   double area_drop = 0;  ///< area of the affected faces before minus after (> 0)
 };
 
+/// Orientation balance of the faces a pop moves to its first copy, along the directed edge from a
+/// kept vertex n to that copy: each face adds its orientation of the edge to its back region and
+/// subtracts it from its front. A well-formed split leaves exactly one region at +1 and one at -1,
+/// the two wedges the closing triangle (n, copy 0, copy 1) separates: front `plus`, back `minus`.
+class WedgeBalance {
+ public:
+  void add_face(const FaceLabels& l, int orientation) {
+    add(l.back, orientation);
+    add(l.front, -orientation);
+  }
+  /// The closing triangle's labels {plus, minus}, or false if the split does not leave one wedge
+  /// open.
+  bool closing_labels(FaceLabels& out) const {
+    Label plus = -1, minus = -1;
+    int open = 0;
+    for (const auto& [label, b] : balance_) {
+      if (b == 0) continue;
+      ++open;
+      if (b == 1) plus = label;
+      if (b == -1) minus = label;
+    }
+    if (open != 2 || plus < 0 || minus < 0) return false;
+    out = FaceLabels{plus, minus};
+    return true;
+  }
+  void clear() { balance_.clear(); }
+
+ private:
+  void add(Label label, int o) {
+    for (auto& [l, b] : balance_) {
+      if (l == label) {
+        b += o;
+        return;
+      }
+    }
+    balance_.emplace_back(label, o);
+  }
+  std::vector<std::pair<Label, int>> balance_;
+};
+
 /// True if `options` names a protection attribute and it is > 0 at v (no pop may move v).
 bool pop_protected(const FoamMesh& mesh, Index v, const PopOptions& options);
 

@@ -388,13 +388,17 @@ Index faces_on_edge(const FoamMesh& m, Index a, Index b) {
   return n;
 }
 
+/// The upper half of the four-film axis of cells(2, 2, 1, 2), from (0, 0, 0) to (0, 0, 0.5).
+std::pair<Index, Index> upper_axis_edge(const FoamMesh& m) {
+  return {vertex_at(m, Vec3(0, 0, 0)), vertex_at(m, Vec3(0, 0, 0.5))};
+}
+
 }  // namespace
 
 TEST(EdgeT1, FourFilmEdgeOpensIntoAFilmBetweenTwoDiagonalCells) {
-  // The upper half of the four-film axis of cells 1 2 / 3 4, from (0, 0, 0) to (0, 0, 0.5).
+  // The upper half of the four-film axis of cells 1 2 / 3 4.
   FoamMesh m = cells(2, 2, 1, 2);
-  const Index a = vertex_at(m, Vec3(0, 0, 0));
-  const Index b = vertex_at(m, Vec3(0, 0, 0.5));
+  const auto [a, b] = upper_axis_edge(m);
   ASSERT_GE(a, 0);
   ASSERT_GE(b, 0);
   ASSERT_EQ(faces_on_edge(m, a, b), 4);
@@ -476,8 +480,7 @@ TEST(EdgeT1, PassOpensEveryFourFilmEdgeAndVertexPopsFinish) {
 
 TEST(EdgeT1, WireEdgesStayAndAConstrainedEndStaysPut) {
   FoamMesh m = cells(2, 2, 1, 2);
-  const Index a = vertex_at(m, Vec3(0, 0, 0));
-  const Index b = vertex_at(m, Vec3(0, 0, 0.5));
+  const auto [a, b] = upper_axis_edge(m);
   ASSERT_GE(a, 0);
   ASSERT_GE(b, 0);
   {
