@@ -110,7 +110,8 @@ std::string split_edge(FoamMesh& mesh, Index a, Index b, const RewriteRules& rul
 }
 
 std::string collapse_edge(FoamMesh& mesh, Index a, Index b, const RewriteRules& rules, FaceGrid* grid,
-                          double t1_length) {
+                          double t1_length, Index* t1_vertex) {
+  if (t1_vertex) *t1_vertex = -1;
   const auto faces = mesh.edge_faces(VertexId(a), VertexId(b));
   if (faces.empty()) return "no such edge";
   const VertexRank ra = vertex_rank(mesh, a);
@@ -125,15 +126,22 @@ std::string collapse_edge(FoamMesh& mesh, Index a, Index b, const RewriteRules& 
   // that lowers the area most (the pop distance is larger, so the two never undo each other).
   const double len = (mesh.position(VertexId(a)) - mesh.position(VertexId(b))).norm();
   const bool t1 = len < t1_length;
-  if (!t1) {
-    if (rg >= VertexRank::Triple && !on_border) return "would merge two junction curves";
-    if (ra == rb && ra == VertexRank::Quad) return "would merge two quad points";
+  const char* topological = nullptr;  // why the collapse would be refused above the T1 length
+  if (rg >= VertexRank::Triple && !on_border) {
+    topological = "would merge two junction curves";
+  } else if (ra == rb && ra == VertexRank::Quad) {
+    topological = "would merge two quad points";
+  } else {
     // The regions meeting at the removed vertex must all meet at the kept one.
     const auto regions_keep = vertex_regions(mesh, VertexId(keep));
     for (Label l : vertex_regions(mesh, VertexId(gone))) {
-      if (!std::binary_search(regions_keep.begin(), regions_keep.end(), l)) return "would change the regions meeting at a vertex";
+      if (!std::binary_search(regions_keep.begin(), regions_keep.end(), l)) {
+        topological = "would change the regions meeting at a vertex";
+        break;
+      }
     }
   }
+  if (topological && !t1) return topological;
   // Link condition: the common neighbours are exactly the apices of the edge's faces.
   std::vector<Index> apices;
   for (FaceId f : faces) apices.push_back(opposite_vertex(mesh.tri(f), a, b));
@@ -169,7 +177,11 @@ std::string collapse_edge(FoamMesh& mesh, Index a, Index b, const RewriteRules& 
     r.add_faces.push_back({t, mesh.labels(FaceId(f)), f});
   }
   r.remove_vertices = {a, b};
-  return apply_rewrite(mesh, r, rules, grid);
+  std::string why = check_rewrite(mesh, r, rules, grid);
+  if (!why.empty()) return why;
+  const RewriteResult res = commit_rewrite(mesh, r, grid);
+  if (t1_vertex && topological) *t1_vertex = res.new_vertices[0];
+  return {};
 }
 
 /// True if the angles at c and d opposite edge ab certainly add up to less than π (their

@@ -16,6 +16,19 @@
 // Which pop: every pair of regions not adjacent at v, each along the centroid direction and a fixed
 // set of sampled directions (the side a free face goes to depends on it), ranked by the exact area
 // change; pops whose new edge would carry four or more films rank last.
+//
+// Film pops (the forward T1 of a three-dimensional foam). When a Plateau border between two quad
+// points shrinks away, the five cells around it meet at one vertex: s above, t below, and a ring of
+// three (in general m) around, each touching both. Pulling s and t apart only rebuilds the border
+// the flow was removing. The forward move opens a small m-sided film between s and t instead: v
+// becomes one corner per film of the ring, in the plane through v across the line from t to s, so
+// that the film's sides (the length of the pull) join consecutive corners. Each corner keeps its
+// ring film's faces and the faces of s and t beside it; wherever the faces of an edge (v, n) go to
+// two corners, the triangle (n, corner a, corner b) closes the gap, labelled by closedness as
+// above, and each side of the new film becomes a Plateau border of s, t and one ring region. The
+// corners are stable quad points. A film pop is tried before the two-copy pops and is taken if it
+// lowers the area, or, at a vertex a T1 collapse has just made, whatever its area change (the
+// flow, which shrank the border, decides there; the construction itself moves only v).
 #include <algorithm>
 #include <array>
 #include <cstdint>
@@ -235,6 +248,222 @@ std::string plan_pop(const FoamMesh& mesh, const PopSite& site, Label s, Label t
   return {};
 }
 
+/// A film pop of v between regions s and t (see pop_vertex): one corner per film between two ring
+/// regions, the faces of v distributed over the corners, one triangle (n, corner a, corner b) per
+/// edge (v, n) whose faces end up at two corners, and the new film as a fan over the corners.
+struct FilmPlan {
+  Label s = -1;
+  Label t = -1;
+  double area_drop = 0;
+  std::vector<Vec3> corner;
+  std::vector<std::uint8_t> side;  ///< per face of the site: its corner
+  struct Rung {
+    Index n;
+    int a;
+    int b;
+    FaceLabels labels;
+  };
+  std::vector<Rung> rungs;
+  FaceLabels film;  ///< labels of the fan triangles (corner 0, k, k + 1)
+};
+
+/// The film pop of v between s and t with corners pull_apart apart, or why it cannot be built.
+/// It exists where every other region at v meets both s and t there and the films between those
+/// regions form one ring around v (five cells after a border between two quad points collapsed:
+/// s above, t below, three around).
+std::string plan_film_pop(const FoamMesh& mesh, const PopSite& site, Label s, Label t, double pull_apart,
+                          bool allow_rise, int mode, FilmPlan& plan) {
+  const std::size_t nf = site.faces.size();
+  std::set<Label> with_s, with_t;
+  std::set<RegionPair> ring_films;
+  for (const FaceLabels& l : site.labels) {
+    if (l.touches(s)) {
+      with_s.insert(l.other(s));
+    } else if (l.touches(t)) {
+      with_t.insert(l.other(t));
+    } else {
+      ring_films.insert(ordered(l.front, l.back));
+    }
+  }
+  if (with_s != with_t || with_s.size() < 3) return "the other regions do not all meet both regions";
+  // The ring: every ring region has exactly two ring neighbours, and they close one cycle.
+  std::map<Label, std::vector<Label>> next;
+  for (const auto& [x, y] : ring_films) {
+    if (!with_s.count(x) || !with_s.count(y)) return "the other regions do not all meet both regions";
+    next[x].push_back(y);
+    next[y].push_back(x);
+  }
+  const std::size_t m = with_s.size();
+  if (ring_films.size() != m || next.size() != m) return "the other regions do not form a ring";
+  for (const auto& [x, ys] : next) {
+    if (ys.size() != 2) return "the other regions do not form a ring";
+  }
+  std::vector<Label> ring{*with_s.begin()};
+  Label prev = -1;
+  while (ring.size() < m) {
+    const auto& ys = next[ring.back()];
+    const Label nx = prev < 0 ? std::min(ys[0], ys[1]) : (ys[0] == prev ? ys[1] : ys[0]);
+    prev = ring.back();
+    ring.push_back(nx);
+  }
+  {
+    const auto& ys = next[ring.back()];
+    if (ys[0] != ring.front() && ys[1] != ring.front()) return "the other regions do not form a ring";
+  }
+  std::map<Label, int> pos_in_ring;
+  for (std::size_t k = 0; k < m; ++k) pos_in_ring[ring[k]] = static_cast<int>(k);
+  // Corner k sits on the film between ring[k] and ring[k + 1], in the plane through v across the
+  // line between the two regions.
+  const Vec3 axis = centroid_direction(mesh, site.faces, s, t);
+  if (!(axis.norm() > 0)) return "no direction between the two regions";
+  std::vector<Vec3> u(m, Vec3::Zero());
+  auto film_index = [&](const FaceLabels& l) {
+    const int i = pos_in_ring.at(l.front), j = pos_in_ring.at(l.back);
+    const int mm = static_cast<int>(m);
+    return (j == (i + 1) % mm) ? i : j;
+  };
+  for (std::size_t i = 0; i < nf; ++i) {
+    const FaceLabels l = site.labels[i];
+    if (l.touches(s) || l.touches(t)) continue;
+    const Tri& tri = site.tris[i];
+    const double a = triangle_area(mesh.position(VertexId(tri[0])), mesh.position(VertexId(tri[1])),
+                                   mesh.position(VertexId(tri[2])));
+    u[static_cast<std::size_t>(film_index(l))] += a * (site.centroids[i] - site.x);
+  }
+  for (Vec3& d : u) {
+    d -= d.dot(axis) * axis;
+    if (!(d.norm() > 0)) return "a film around the vertex has no direction across the line between the regions";
+    d.normalize();
+  }
+  double turn = 0;
+  int sign = 0;
+  for (std::size_t k = 0; k < m; ++k) {
+    const Vec3& p = u[k];
+    const Vec3& q = u[(k + 1) % m];
+    const double ang = std::atan2(axis.dot(p.cross(q)), p.dot(q));
+    const int sg = ang > 0 ? 1 : -1;
+    if (sign != 0 && sg != sign) return "the films around the vertex are not in angular order";
+    sign = sg;
+    turn += ang;
+  }
+  if (std::abs(std::abs(turn) - 2.0 * std::numbers::pi) > 1e-6) return "the films around the vertex are not in angular order";
+  const double radius = pull_apart / (2.0 * std::sin(std::numbers::pi / static_cast<double>(m)));
+  plan.corner.resize(m);
+  for (std::size_t k = 0; k < m; ++k) plan.corner[k] = site.x + radius * u[k];
+  // Faces of a ring film go to its corner; a face of s or t with ring region e goes to one of the
+  // two corners on e's films: the nearer (mode 0), or for every such face the later (mode 1) or
+  // the earlier (mode 2) in ring order. Modes 1 and 2 always leave two corners per edge; mode 0
+  // may not where a single face spans e's whole wedge at v.
+  plan.side.resize(nf);
+  for (std::size_t i = 0; i < nf; ++i) {
+    const FaceLabels l = site.labels[i];
+    if (!l.touches(s) && !l.touches(t)) {
+      plan.side[i] = static_cast<std::uint8_t>(film_index(l));
+      continue;
+    }
+    const int j = pos_in_ring.at(l.touches(s) ? l.other(s) : l.other(t));
+    const int before = (j + static_cast<int>(m) - 1) % static_cast<int>(m);
+    const Vec3 c = site.centroids[i] - site.x;
+    const bool earlier = mode == 0 ? c.dot(u[static_cast<std::size_t>(before)]) > c.dot(u[static_cast<std::size_t>(j)]) : mode == 2;
+    plan.side[i] = static_cast<std::uint8_t>(earlier ? before : j);
+  }
+  // One closing triangle per edge whose faces go to two corners.
+  plan.rungs.clear();
+  std::map<std::pair<int, int>, int> rungs_of;
+  WedgeBalance balance;
+  for (const PopSite::Edge& e : site.edges) {
+    int transitions = 0;
+    int a = plan.side[e.around[0]], b = -1;
+    for (std::size_t k = 0; k < e.around.size(); ++k) {
+      const int x = plan.side[e.around[k]], y = plan.side[e.around[(k + 1) % e.around.size()]];
+      if (x != y) {
+        ++transitions;
+        b = x == a ? y : x;
+      }
+    }
+    if (transitions == 0) continue;
+    if (transitions > 2) return "the faces of an edge would go to more than two corners";
+    balance.clear();
+    for (std::size_t k = 0; k < e.faces.size(); ++k) {
+      const std::size_t i = e.faces[k];
+      if (plan.side[i] == a) balance.add_face(site.labels[i], e.orientation[k]);
+    }
+    FaceLabels closing;
+    if (!balance.closing_labels(closing)) return "the split faces of an edge do not leave one wedge open";
+    plan.rungs.push_back({e.n, a, b, closing});
+    ++rungs_of[{std::min(a, b), std::max(a, b)}];
+  }
+  // Each side of the new film is a Plateau border: two closing triangles (one of s, one of t) and
+  // the film.
+  for (const auto& [pair, count] : rungs_of) {
+    const int mm = static_cast<int>(m);
+    if (pair.second - pair.first != 1 && !(pair.first == 0 && pair.second == mm - 1)) {
+      return "two corners that are not neighbours would be joined";
+    }
+    if (count != 2) return "a side of the new film would not be a Plateau border";
+  }
+  if (rungs_of.size() != m) return "a side of the new film would not be a Plateau border";
+  // The film's labels close each of its sides: the side (k, k + 1) is used forwards by its fan
+  // triangle.
+  for (std::size_t k = 0; k < m; ++k) {
+    const int a = static_cast<int>(k), b = static_cast<int>((k + 1) % m);
+    balance.clear();
+    for (const FilmPlan::Rung& r : plan.rungs) {
+      if (!((r.a == a && r.b == b) || (r.a == b && r.b == a))) continue;
+      const Tri tri{r.n, -1 - r.a, -1 - r.b};
+      balance.add_face(r.labels, edge_orientation(tri, -1 - a, -1 - b));
+    }
+    FaceLabels closing;
+    if (!balance.closing_labels(closing)) return "a side of the new film does not leave one wedge open";
+    if (!(closing == FaceLabels{s, t} || closing == FaceLabels{t, s})) return "a side of the new film would not separate the two regions";
+    if (k == 0) {
+      plan.film = closing;
+    } else if (!(closing == plan.film)) {
+      return "the sides of the new film disagree on its orientation";
+    }
+  }
+  double after = 0;
+  for (std::size_t i = 0; i < nf; ++i) {
+    const Tri& tri = site.tris[i];
+    std::array<Vec3, 3> p;
+    for (int k = 0; k < 3; ++k) p[k] = tri[k] == site.v ? plan.corner[plan.side[i]] : mesh.position(VertexId(tri[k]));
+    after += triangle_area(p[0], p[1], p[2]);
+  }
+  for (const FilmPlan::Rung& r : plan.rungs) {
+    after += triangle_area(mesh.position(VertexId(r.n)), plan.corner[static_cast<std::size_t>(r.a)],
+                           plan.corner[static_cast<std::size_t>(r.b)]);
+  }
+  for (std::size_t k = 1; k + 1 < m; ++k) after += triangle_area(plan.corner[0], plan.corner[k], plan.corner[k + 1]);
+  plan.s = s;
+  plan.t = t;
+  plan.area_drop = site.before - after;
+  if (!allow_rise && !(plan.area_drop > 1e-12 * site.before)) return "would not lower the area";
+  return {};
+}
+
+Rewrite film_rewrite(const PopSite& site, const FilmPlan& plan) {
+  Rewrite r;
+  for (const Vec3& p : plan.corner) {
+    Rewrite::NewVertex nv;
+    nv.weights = {{site.v, 1.0}};
+    nv.position = p;
+    r.new_vertices.push_back(nv);
+  }
+  for (std::size_t i = 0; i < site.faces.size(); ++i) {
+    Tri tri = site.tris[i];
+    for (int k = 0; k < 3; ++k) {
+      if (tri[k] == site.v) tri[k] = -1 - plan.side[i];
+    }
+    r.remove_faces.push_back(site.faces[i]);
+    r.add_faces.push_back({tri, site.labels[i], site.faces[i]});
+  }
+  for (const FilmPlan::Rung& g : plan.rungs) r.add_faces.push_back({{g.n, -1 - g.a, -1 - g.b}, g.labels, -1});
+  const Index m = static_cast<Index>(plan.corner.size());
+  for (Index k = 1; k + 1 < m; ++k) r.add_faces.push_back({{-1, -1 - k, -2 - k}, plan.film, -1});
+  r.remove_vertices = {site.v};
+  return r;
+}
+
 }  // namespace
 
 bool pop_protected(const FoamMesh& mesh, Index v, const PopOptions& options) {
@@ -261,6 +490,46 @@ std::string pop_vertex(FoamMesh& mesh, Index v, const PopOptions& options, const
   std::sort(faces.begin(), faces.end());
   const std::vector<Vec3> sampled = sphere_directions(options.direction_samples);
   const PopSite site = pop_site(mesh, v, faces);
+  RewriteRules pop_rules = rules;
+  pop_rules.min_area *= options.min_area_factor;
+  // Film pops first: where they exist, pulling the two regions apart would only rebuild the border
+  // whose collapse made the point contact.
+  {
+    const bool merged = options.merged && std::binary_search(options.merged->begin(), options.merged->end(), v);
+    std::vector<FilmPlan> films;
+    std::vector<double> pulls{options.pull_apart};
+    for (double f : {0.8, 0.64}) {
+      if (f * options.pull_apart >= options.min_pull_apart) pulls.push_back(f * options.pull_apart);
+    }
+    for (std::size_t i = 0; i < regions.size(); ++i) {
+      for (std::size_t j = i + 1; j < regions.size(); ++j) {
+        if (adjacent.count({regions[i], regions[j]})) continue;
+        for (double pull : pulls) {
+          for (int mode = 0; mode < 3; ++mode) {
+            FilmPlan fp;
+            const std::string w = plan_film_pop(mesh, site, regions[i], regions[j], pull, merged, mode, fp);
+            if (w.empty()) films.push_back(std::move(fp));
+          }
+        }
+      }
+    }
+    // Longest pull first (the plans of one pair come in decreasing pull), then the largest drop.
+    std::stable_sort(films.begin(), films.end(), [](const FilmPlan& a, const FilmPlan& b) {
+      const double pa = (a.corner[0] - a.corner[1]).norm(), pb = (b.corner[0] - b.corner[1]).norm();
+      if (std::abs(pa - pb) > 1e-12 * (pa + pb)) return pa > pb;
+      return a.area_drop > b.area_drop;
+    });
+    for (const FilmPlan& p : films) {
+      const Rewrite rewrite = film_rewrite(site, p);
+      if (!check_rewrite(mesh, rewrite, pop_rules, grid).empty()) continue;
+      const RewriteResult res = commit_rewrite(mesh, rewrite, grid);
+      if (info) {
+        *info = PopInfo{p.s, p.t, res.new_vertices[0], res.new_vertices[1], p.area_drop};
+        info->corners = static_cast<int>(p.corner.size());
+      }
+      return {};
+    }
+  }
   std::vector<Plan> plans;
   std::string why = "every region pair is adjacent at the vertex";
   for (std::size_t i = 0; i < regions.size(); ++i) {
@@ -285,8 +554,6 @@ std::string pop_vertex(FoamMesh& mesh, Index v, const PopOptions& options, const
   // four or more films are what pops are meant to remove; then the largest area drop; the pair and
   // direction order break ties (stable sort). The new triangles are one pull-apart distance wide,
   // so they are held to a smaller minimum area.
-  RewriteRules pop_rules = rules;
-  pop_rules.min_area *= options.min_area_factor;
   std::stable_sort(plans.begin(), plans.end(), [](const Plan& a, const Plan& b) {
     const bool pa = a.rung_faces <= 3, pb = b.rung_faces <= 3;
     return pa != pb ? pa : a.area_drop > b.area_drop;
@@ -318,8 +585,14 @@ int pop_vertices(FoamMesh& mesh, const PopOptions& options, const RewriteRules& 
     ++pops;
     if (log) {
       std::ostringstream os;
-      os << "T1: vertex " << v << " popped apart between regions " << info.s << " and " << info.t
-         << " (vertices " << info.copy_s << ", " << info.copy_t << "; area -" << info.area_drop << ")";
+      if (info.corners > 2) {
+        os << "T1: vertex " << v << " opened into a film between regions " << info.s << " and " << info.t << " ("
+           << info.corners << " corners from vertex " << info.copy_s << "; area " << (info.area_drop >= 0 ? "-" : "+")
+           << std::abs(info.area_drop) << ")";
+      } else {
+        os << "T1: vertex " << v << " popped apart between regions " << info.s << " and " << info.t
+           << " (vertices " << info.copy_s << ", " << info.copy_t << "; area -" << info.area_drop << ")";
+      }
       log->push_back(os.str());
     }
   }

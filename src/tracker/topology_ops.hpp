@@ -38,6 +38,11 @@ struct PopOptions {
   /// Edge pops also try 0.8 and 0.64 of pull_apart where that is at least this (absolute); the
   /// tracker keeps it above the collapse length that would undo a pop.
   double min_pull_apart = 0;
+  /// Vertices (ascending) made by collapsing a short border or film below the T1 length in this
+  /// tracker pass: the flow was shrinking it, so where such a vertex can open into a film between
+  /// the regions that now touch there, that film pop is taken even if it does not lower the area
+  /// at once (pulling the regions apart would only rebuild what the flow is removing).
+  const std::vector<Index>* merged = nullptr;
 };
 
 /// What a committed pop did.
@@ -47,6 +52,9 @@ struct PopInfo {
   Index copy_s = -1;     ///< the copy carrying the faces of s (at v + (p/2)·d)
   Index copy_t = -1;     ///< the copy carrying the faces of t (at v - (p/2)·d)
   double area_drop = 0;  ///< area of the affected faces before minus after (> 0)
+  /// 2 for a pop into two copies; for a film pop, the number of corners of the new film between
+  /// s and t (copy_s and copy_t are then its first two corners).
+  int corners = 2;
 };
 
 /// Orientation balance of the faces a pop moves to its first copy, along the directed edge from a
@@ -111,6 +119,13 @@ bool pop_candidate(const FoamMesh& mesh, Index v);
 /// and protected vertices are refused. A region's volume changes by at most (p/6) × the area of
 /// its faces at v (each moved face sweeps a tetrahedron of height ≤ p/2; the new triangles
 /// contain the segment through v and add none).
+///
+/// Before the two-copy pops, a film pop is tried for each non-adjacent pair (s, t) whose other
+/// regions at v all meet both and form a ring of m ≥ 3 (five cells after a border between two quad
+/// points collapsed): v becomes m corners, one per ring film, p/(2 sin(π/m)) from v in the plane
+/// across the line from t to s, joined by a new m-sided film between s and t (info.corners = m).
+/// It is committed if it lowers the area, or whatever its area change if v is in options.merged;
+/// pulls of p, 0.8 p and 0.64 p (not below options.min_pull_apart) are tried, longest first.
 std::string pop_vertex(FoamMesh& mesh, Index v, const PopOptions& options, const RewriteRules& rules,
                        FaceGrid* grid, PopInfo* info = nullptr);
 

@@ -4,6 +4,7 @@
 #include <queue>
 #include <cmath>
 #include <numbers>
+#include <sstream>
 #include <string_view>
 
 #include "plateau/edges.hpp"
@@ -204,6 +205,7 @@ TrackerReport track(FoamMesh& mesh, const TrackerSettings& s) {
   // junction curves may merge; the T1 pass then pops the merged vertex apart.
   const bool topology_t1 = s.topology_changes && s.t1;
   const double t1_length = topology_t1 ? s.t1_collapse : 0.0;
+  std::vector<Index> t1_merged;  // vertices the T1 collapses made
   {
     const std::vector<double> size = sizing_field(mesh, s);
     const EdgeList edges = build_edges(mesh);
@@ -218,7 +220,16 @@ TrackerReport track(FoamMesh& mesh, const TrackerSettings& s) {
       if (!mesh.alive(VertexId(c.a)) || !mesh.alive(VertexId(c.b))) continue;
       const double target = size_at(size, c.a, c.b);
       if (edge_len(mesh, c.a, c.b) >= s.min_edge_ratio * target) continue;
-      count(collapse_edge(mesh, c.a, c.b, local(target), &grid, t1_length), rep.collapses, rep, "collapse");
+      const double len = edge_len(mesh, c.a, c.b);
+      Index merged = -1;
+      count(collapse_edge(mesh, c.a, c.b, local(target), &grid, t1_length, &merged), rep.collapses, rep, "collapse");
+      // The first half of a T1 (the pop that follows is logged too).
+      if (merged >= 0) {
+        t1_merged.push_back(merged);
+        std::ostringstream msg;
+        msg << "T1: junctions merged by collapsing edge " << c.a << "-" << c.b << " (length " << len << ")";
+        rep.events.push_back(msg.str());
+      }
     }
   }
   if (s.topology_changes) {
@@ -235,6 +246,8 @@ TrackerReport track(FoamMesh& mesh, const TrackerSettings& s) {
     PopOptions po;
     po.pull_apart = s.t1_distance;
     po.min_pull_apart = 1.2 * s.t1_collapse;
+    std::sort(t1_merged.begin(), t1_merged.end());
+    po.merged = &t1_merged;
     for (int pass = 0; pass < 10; ++pass) {
       std::map<std::string, std::int64_t> refused;
       int popped = pop_vertices(mesh, po, rules, &grid, &rep.events, &refused);

@@ -3,6 +3,7 @@
 #include <cmath>
 #include <cstdint>
 #include <map>
+#include <numbers>
 #include <string>
 
 #include "plateau/edges.hpp"
@@ -265,6 +266,128 @@ TEST(T1, StableQuadPointIsNotPopped) {
             "every region pair is adjacent at the vertex");
   EXPECT_EQ(pop_vertices(m, popping(0.1), RewriteRules{}, &grid), 0);
   EXPECT_EQ(m.num_vertices(), 5);
+}
+
+namespace {
+
+/// Five cells meeting at the origin, as a border between two quad points leaves them when it
+/// collapses: cell 1 above a cone over the origin, cell 2 below its mirror image, cells 3, 4, 5 in
+/// the wedges between three vertical films at 0, 120 and 240 degrees; all inside a bipyramid of
+/// air 0 (apexes (0, 0, ±1), equator of radius 1). Cells 1 and 2 touch only at the origin, vertex 0.
+FoamMesh five_cells_at_a_point() {
+  FoamMesh m;
+  m.add_vertex(Vec3::Zero());
+  const Index top = m.add_vertex(Vec3(0, 0, 1)).idx;
+  const Index bottom = m.add_vertex(Vec3(0, 0, -1)).idx;
+  std::array<Index, 3> eq{}, up{}, down{};
+  for (int k = 0; k < 3; ++k) {
+    const double a = 2.0 * std::numbers::pi * k / 3.0;
+    const Vec3 d(std::cos(a), std::sin(a), 0);
+    eq[k] = m.add_vertex(d).idx;
+    up[k] = m.add_vertex(0.5 * d + Vec3(0, 0, 0.5)).idx;
+    down[k] = m.add_vertex(0.5 * d - Vec3(0, 0, 0.5)).idx;
+  }
+  // A point inside each region, to orient every face (normal from back into front).
+  auto inside = [](Label r) -> Vec3 {
+    if (r == 1) return Vec3(0, 0, 0.4);
+    if (r == 2) return Vec3(0, 0, -0.4);
+    const double a = 2.0 * std::numbers::pi * (r - 3 + 0.5) / 3.0;
+    return Vec3(0.3 * std::cos(a), 0.3 * std::sin(a), 0);
+  };
+  auto face = [&](Index a, Index b, Index c, Label x, Label y) {
+    const Vec3 pa = m.position(VertexId(a));
+    const Vec3 n = triangle_area_normal(pa, m.position(VertexId(b)), m.position(VertexId(c)));
+    const Vec3 g = (pa + m.position(VertexId(b)) + m.position(VertexId(c))) / 3.0;
+    // Air is outside the convex bipyramid: away from the origin.
+    const Vec3 towards_x = x == 0 ? g : Vec3(inside(x) - g);
+    m.add_face({a, b, c}, n.dot(towards_x) > 0 ? FaceLabels{x, y} : FaceLabels{y, x});
+  };
+  for (int k = 0; k < 3; ++k) {
+    const int j = (k + 1) % 3;
+    const Label cell = static_cast<Label>(3 + k);  // between the films at eq[k] and eq[j]
+    const Label before = static_cast<Label>(3 + (k + 2) % 3);
+    face(0, up[k], up[j], 1, cell);
+    face(0, down[k], down[j], 2, cell);
+    face(0, up[k], eq[k], before, cell);
+    face(0, eq[k], down[k], before, cell);
+    face(top, up[k], up[j], 0, 1);
+    face(bottom, down[k], down[j], 0, 2);
+    face(up[k], eq[k], eq[j], 0, cell);
+    face(up[k], eq[j], up[j], 0, cell);
+    face(down[k], eq[k], eq[j], 0, cell);
+    face(down[k], eq[j], down[j], 0, cell);
+  }
+  m.regions().set_open(0);
+  const auto vol = region_volumes(m);
+  for (Label r = 1; r <= 5; ++r) m.regions().set_closed(r, vol[static_cast<std::size_t>(r)]);
+  return m;
+}
+
+}  // namespace
+
+TEST(T1, FivefoldPointAfterABorderCollapseOpensIntoATriangularFilm) {
+  FoamMesh m = five_cells_at_a_point();
+  ASSERT_NO_THROW(m.validate(kFull));
+  ASSERT_TRUE(pop_candidate(m, 0));
+  ASSERT_FALSE(share_a_face(m, 1, 2));
+  const double area = total_area(m);
+  const auto before = region_volumes(m);
+  double at_vertex = 0;
+  for (Index f : m.vertex_faces(VertexId(0))) at_vertex += face_area(m, FaceId(f));
+  const double p = 0.2;
+  PopOptions opt = popping(p);
+  const std::vector<Index> merged{0};  // as if a T1 collapse had just made it
+  opt.merged = &merged;
+  FaceGrid grid(m, 1.0);
+  PopInfo info;
+  ASSERT_EQ(pop_vertex(m, 0, opt, RewriteRules{}, &grid, &info), "");
+  ASSERT_NO_THROW(m.validate(kFull));
+  EXPECT_EQ(info.corners, 3);
+  EXPECT_TRUE((info.s == 1 && info.t == 2) || (info.s == 2 && info.t == 1));
+  // The forward T1: cells 1 and 2 now share a film, an equilateral triangle of side p (its corners
+  // sit on the three vertical films, by symmetry at p/sqrt(3) from the axis, at height 0).
+  ASSERT_TRUE(share_a_face(m, 1, 2));
+  double film = 0;
+  for (FaceId f : m.faces()) {
+    if (m.labels(f).touches(1) && m.labels(f).touches(2)) film += face_area(m, f);
+  }
+  EXPECT_NEAR(film, std::sqrt(3.0) / 4.0 * p * p, 1e-12);
+  EXPECT_NEAR(area - total_area(m), info.area_drop, 1e-12);
+  // Every corner is a stable quad point and every edge a film or a Plateau border.
+  EXPECT_EQ(max_faces_per_edge(m), 3);
+  for (VertexId v : m.vertices()) EXPECT_FALSE(pop_candidate(m, v.idx)) << v.idx;
+  for (Index c : {info.copy_s, info.copy_t}) {
+    EXPECT_EQ(vertex_regions(m, VertexId(c)).size(), 4u);
+    EXPECT_NEAR(m.position(VertexId(c)).norm(), p / std::sqrt(3.0), 1e-12);
+    EXPECT_NEAR(m.position(VertexId(c)).z(), 0.0, 1e-12);
+  }
+  // Each moved face sweeps at most a tetrahedron of height p/sqrt(3) over its base; the new
+  // triangles lie in the plane through the old vertex.
+  const auto after = region_volumes(m);
+  for (Label r = 1; r <= 5; ++r) {
+    EXPECT_LE(std::abs(after[static_cast<std::size_t>(r)] - before[static_cast<std::size_t>(r)]),
+              p / std::sqrt(3.0) / 3.0 * at_vertex)
+        << "region " << r;
+  }
+}
+
+TEST(T1, FilmPopIsTakenWithoutACollapseOnlyWhenItLowersTheArea) {
+  FoamMesh m = five_cells_at_a_point();
+  const double area = total_area(m);
+  FaceGrid grid(m, 1.0);
+  PopInfo info;
+  ASSERT_EQ(pop_vertex(m, 0, popping(0.2), RewriteRules{}, &grid, &info), "");
+  ASSERT_NO_THROW(m.validate(kFull));
+  EXPECT_GT(info.area_drop, 0);
+  EXPECT_NEAR(area - total_area(m), info.area_drop, 1e-12);
+  // Either the film (if it lowers the area) or the two copies with the rebuilt border of 3, 4, 5.
+  if (info.corners == 3) {
+    EXPECT_TRUE(share_a_face(m, 1, 2));
+  } else {
+    EXPECT_EQ(info.corners, 2);
+    EXPECT_FALSE(share_a_face(m, 1, 2));
+    EXPECT_EQ(m.edge_faces(VertexId(info.copy_s), VertexId(info.copy_t)).size(), 3u);
+  }
 }
 
 TEST(T1, ConstrainedAndProtectedVerticesAreNotPopped) {
