@@ -27,8 +27,10 @@
 // two corners, the triangle (n, corner a, corner b) closes the gap, labelled by closedness as
 // above, and each side of the new film becomes a Plateau border of s, t and one ring region. The
 // corners are stable quad points. A film pop is tried before the two-copy pops and is taken if it
-// lowers the area, or, at a vertex a T1 collapse has just made, whatever its area change (the
-// flow, which shrank the border, decides there; the construction itself moves only v).
+// lowers the area, or, at a vertex a T1 collapse has just made, if it raises the area by no more
+// than the new film's own area (the flow, which shrank the border, votes for it there, and the
+// construction moves only v). Forcing it whatever the rise made other sites alternate between
+// film and point contact every few steps in the 5 x 5 x 5 lattice.
 #include <algorithm>
 #include <array>
 #include <cstdint>
@@ -268,11 +270,12 @@ struct FilmPlan {
 };
 
 /// The film pop of v between s and t with corners pull_apart apart, or why it cannot be built.
+/// It must lower the area, or (allow_rise ≥ 0) raise it by at most allow_rise × the new film's.
 /// It exists where every other region at v meets both s and t there and the films between those
 /// regions form one ring around v (five cells after a border between two quad points collapsed:
 /// s above, t below, three around).
 std::string plan_film_pop(const FoamMesh& mesh, const PopSite& site, Label s, Label t, double pull_apart,
-                          bool allow_rise, int mode, FilmPlan& plan) {
+                          double allow_rise, int mode, FilmPlan& plan) {
   const std::size_t nf = site.faces.size();
   std::set<Label> with_s, with_t;
   std::set<RegionPair> ring_films;
@@ -437,7 +440,11 @@ std::string plan_film_pop(const FoamMesh& mesh, const PopSite& site, Label s, La
   plan.s = s;
   plan.t = t;
   plan.area_drop = site.before - after;
-  if (!allow_rise && !(plan.area_drop > 1e-12 * site.before)) return "would not lower the area";
+  double film_area = 0;
+  for (std::size_t k = 1; k + 1 < m; ++k) film_area += triangle_area(plan.corner[0], plan.corner[k], plan.corner[k + 1]);
+  if (!(plan.area_drop > 1e-12 * site.before) && !(allow_rise >= 0 && -plan.area_drop <= allow_rise * film_area)) {
+    return "would not lower the area";
+  }
   return {};
 }
 
@@ -507,7 +514,8 @@ std::string pop_vertex(FoamMesh& mesh, Index v, const PopOptions& options, const
         for (double pull : pulls) {
           for (int mode = 0; mode < 3; ++mode) {
             FilmPlan fp;
-            const std::string w = plan_film_pop(mesh, site, regions[i], regions[j], pull, merged, mode, fp);
+            const std::string w =
+                plan_film_pop(mesh, site, regions[i], regions[j], pull, merged ? options.max_film_rise : -1.0, mode, fp);
             if (w.empty()) films.push_back(std::move(fp));
           }
         }

@@ -41,8 +41,10 @@ struct PopOptions {
   /// Vertices (ascending) made by collapsing a short border or film below the T1 length in this
   /// tracker pass: the flow was shrinking it, so where such a vertex can open into a film between
   /// the regions that now touch there, that film pop is taken even if it does not lower the area
-  /// at once (pulling the regions apart would only rebuild what the flow is removing).
+  /// at once (pulling the regions apart would only rebuild what the flow is removing), as long as
+  /// the rise is at most max_film_rise × the new film's area.
   const std::vector<Index>* merged = nullptr;
+  double max_film_rise = 1.0;
 };
 
 /// What a committed pop did.
@@ -124,7 +126,8 @@ bool pop_candidate(const FoamMesh& mesh, Index v);
 /// regions at v all meet both and form a ring of m ≥ 3 (five cells after a border between two quad
 /// points collapsed): v becomes m corners, one per ring film, p/(2 sin(π/m)) from v in the plane
 /// across the line from t to s, joined by a new m-sided film between s and t (info.corners = m).
-/// It is committed if it lowers the area, or whatever its area change if v is in options.merged;
+/// It is committed if it lowers the area, or if v is in options.merged and the area rises by at
+/// most options.max_film_rise × the new film's area;
 /// pulls of p, 0.8 p and 0.64 p (not below options.min_pull_apart) are tried, longest first.
 std::string pop_vertex(FoamMesh& mesh, Index v, const PopOptions& options, const RewriteRules& rules,
                        FaceGrid* grid, PopInfo* info = nullptr);

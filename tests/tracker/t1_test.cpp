@@ -338,6 +338,9 @@ TEST(T1, FivefoldPointAfterABorderCollapseOpensIntoATriangularFilm) {
   PopOptions opt = popping(p);
   const std::vector<Index> merged{0};  // as if a T1 collapse had just made it
   opt.merged = &merged;
+  // On this coarse fan each corner drags a whole face of cell 1 and one of cell 2 with it, and the
+  // area rises by about six times the new film's: allowed here to test the construction.
+  opt.max_film_rise = 10;
   FaceGrid grid(m, 1.0);
   PopInfo info;
   ASSERT_EQ(pop_vertex(m, 0, opt, RewriteRules{}, &grid, &info), "");
@@ -371,22 +374,26 @@ TEST(T1, FivefoldPointAfterABorderCollapseOpensIntoATriangularFilm) {
   }
 }
 
-TEST(T1, FilmPopIsTakenWithoutACollapseOnlyWhenItLowersTheArea) {
-  FoamMesh m = five_cells_at_a_point();
-  const double area = total_area(m);
-  FaceGrid grid(m, 1.0);
-  PopInfo info;
-  ASSERT_EQ(pop_vertex(m, 0, popping(0.2), RewriteRules{}, &grid, &info), "");
-  ASSERT_NO_THROW(m.validate(kFull));
-  EXPECT_GT(info.area_drop, 0);
-  EXPECT_NEAR(area - total_area(m), info.area_drop, 1e-12);
-  // Either the film (if it lowers the area) or the two copies with the rebuilt border of 3, 4, 5.
-  if (info.corners == 3) {
-    EXPECT_TRUE(share_a_face(m, 1, 2));
-  } else {
+TEST(T1, FilmPopThatRaisesTheAreaTooMuchGivesWayToTheTwoCopyPop) {
+  // The same point, without a collapse and with one under the default rise limit (the film's own
+  // area): the film pop would raise the area by about six times that, so the two-copy pop that
+  // lowers it is taken, rebuilding the border of cells 3, 4, 5 between two quad points.
+  const std::vector<Index> merged{0};
+  for (bool after_collapse : {false, true}) {
+    FoamMesh m = five_cells_at_a_point();
+    const double area = total_area(m);
+    PopOptions opt = popping(0.2);
+    if (after_collapse) opt.merged = &merged;
+    FaceGrid grid(m, 1.0);
+    PopInfo info;
+    ASSERT_EQ(pop_vertex(m, 0, opt, RewriteRules{}, &grid, &info), "");
+    ASSERT_NO_THROW(m.validate(kFull));
     EXPECT_EQ(info.corners, 2);
+    EXPECT_GT(info.area_drop, 0);
+    EXPECT_NEAR(area - total_area(m), info.area_drop, 1e-12);
     EXPECT_FALSE(share_a_face(m, 1, 2));
     EXPECT_EQ(m.edge_faces(VertexId(info.copy_s), VertexId(info.copy_t)).size(), 3u);
+    for (Index c : {info.copy_s, info.copy_t}) EXPECT_EQ(vertex_regions(m, VertexId(c)).size(), 4u);
   }
 }
 
