@@ -282,4 +282,45 @@ std::string smooth_vertex(FoamMesh& mesh, Index v, double weight, const RewriteR
   return apply_rewrite(mesh, r, rules, grid);
 }
 
+std::string relocate_vertex(FoamMesh& mesh, Index v, const RewriteRules& rules, FaceGrid* grid) {
+  if (vertex_rank(mesh, v) != VertexRank::Manifold) return "not a film vertex";
+  // The faces around v are already below the thresholds (that is why it is moved): the moved
+  // faces need only be no worse than the worst of them now.
+  RewriteRules r = rules;
+  for (Index f : mesh.vertex_faces(VertexId(v))) {
+    const Tri& t = mesh.tri(FaceId(f));
+    const Vec3& p0 = mesh.position(VertexId(t[0]));
+    const Vec3& p1 = mesh.position(VertexId(t[1]));
+    const Vec3& p2 = mesh.position(VertexId(t[2]));
+    for (double a : {angle_at(p0, p1, p2), angle_at(p1, p2, p0), angle_at(p2, p0, p1)}) {
+      r.min_angle_rad = std::min(r.min_angle_rad, a);
+      r.max_angle_rad = std::max(r.max_angle_rad, a);
+    }
+    r.min_area = std::min(r.min_area, triangle_area(p0, p1, p2));
+  }
+  // Normals of the near-degenerate faces say nothing: the fold test is made on the result instead,
+  // against the film's normal at v.
+  r.max_normal_turn_rad = std::numbers::pi;
+  const auto regs = vertex_regions(mesh, VertexId(v));
+  if (regs.size() != 2) return "not a single film";
+  Vec3 n = sheet_normal(mesh, VertexId(v), regs[0], regs[1]);
+  if (!(n.norm() > 0)) return "no normal";
+  const Vec3 x0 = mesh.position(VertexId(v));
+  std::string why = smooth_vertex(mesh, v, 1.0, r, grid);
+  if (!why.empty()) return why;
+  for (Index f : mesh.vertex_faces(VertexId(v))) {
+    const Tri& t = mesh.tri(FaceId(f));
+    Vec3 fn = triangle_area_normal(mesh.position(VertexId(t[0])), mesh.position(VertexId(t[1])),
+                                   mesh.position(VertexId(t[2])));
+    if (mesh.labels(FaceId(f)).front != regs[1]) fn = -fn;  // as if the face pointed into regs[1]
+    if (!(fn.dot(n) > 0)) {
+      Rewrite back;
+      back.moves.push_back({v, x0});
+      commit_rewrite(mesh, back, grid);
+      return "would fold a face of the film";
+    }
+  }
+  return {};
+}
+
 }  // namespace plateau

@@ -43,4 +43,9 @@ std::string flip_edge(FoamMesh& mesh, Index a, Index b, const RewriteRules& rule
 /// vertices stay.
 std::string smooth_vertex(FoamMesh& mesh, Index v, double weight, const RewriteRules& rules, FaceGrid* grid);
 
+/// Moves film vertex v all the way to its neighbours' centroid (tangentially), for an edge too
+/// short to keep that cannot be collapsed: the moved faces must pass `rules` or be no worse than
+/// the worst face at v now. "" after moving, else why not.
+std::string relocate_vertex(FoamMesh& mesh, Index v, const RewriteRules& rules, FaceGrid* grid);
+
 }  // namespace plateau

@@ -222,7 +222,19 @@ TrackerReport track(FoamMesh& mesh, const TrackerSettings& s) {
       if (edge_len(mesh, c.a, c.b) >= s.min_edge_ratio * target) continue;
       const double len = edge_len(mesh, c.a, c.b);
       Index merged = -1;
-      count(collapse_edge(mesh, c.a, c.b, local(target), &grid, t1_length, &merged), rep.collapses, rep, "collapse");
+      const std::string why = collapse_edge(mesh, c.a, c.b, local(target), &grid, t1_length, &merged);
+      // An edge far below the target that cannot collapse (typically the link condition: its ends
+      // share a third neighbour) would otherwise stay and, with ordinary forces on its ends, ask
+      // the flow for thousands of sub-steps: its film end is moved away instead.
+      if (!why.empty() && len < 0.1 * target) {
+        for (Index v : {c.a, c.b}) {
+          if (relocate_vertex(mesh, v, local(target), &grid).empty()) {
+            ++rep.smoothed;
+            break;
+          }
+        }
+      }
+      count(why, rep.collapses, rep, "collapse");
       // The first half of a T1 (the pop that follows is logged too).
       if (merged >= 0) {
         t1_merged.push_back(merged);

@@ -249,3 +249,29 @@ TEST(Rewrite, RefusesFoldingAFilmThroughAnotherAtASharedEdge) {
   ok.moves.push_back({2, Vec3(std::cos(0.3), std::sin(0.3), 0.5)});
   EXPECT_EQ(check_rewrite(m, ok, rules, &grid), "");
 }
+
+TEST(Relocate, FilmVertexBesideANeighbourMovesToTheCentroid) {
+  // A flat hexagonal film on a wire (regions 0 below, 1 above, both open), its centre pushed to a
+  // thousandth of the radius from one corner: the five faces it makes with the far corners are
+  // slivers, well below the 3 degree angle rule.
+  FoamMesh m;
+  const Index c = m.add_vertex(Vec3(0.999, 0, 0)).idx;
+  for (int k = 0; k < 6; ++k) {
+    const double a = std::numbers::pi / 3.0 * k;
+    m.add_vertex(Vec3(std::cos(a), std::sin(a), 0), Vec3::Zero(), true);
+  }
+  for (Index k = 0; k < 6; ++k) m.add_face({c, 1 + k, 1 + (k + 1) % 6}, {1, 0});
+  m.regions().set_open(0);
+  m.regions().set_open(1);
+  ASSERT_NO_THROW(m.validate(kFull));
+  RewriteRules rules;
+  rules.min_angle_rad = 3.0 * std::numbers::pi / 180.0;
+  FaceGrid grid(m, 1.0);
+  ASSERT_EQ(relocate_vertex(m, c, rules, &grid), "");
+  ASSERT_NO_THROW(m.validate(kFull));
+  // The centroid of the six corners is the hexagon's centre.
+  EXPECT_NEAR(m.position(VertexId(c)).norm(), 0.0, 1e-12);
+  EXPECT_NEAR(total_area(m), 1.5 * std::sqrt(3.0), 1e-12);
+  // Wire vertices are held in place.
+  EXPECT_EQ(relocate_vertex(m, 1, rules, &grid), "not a film vertex");
+}
