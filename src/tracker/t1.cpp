@@ -139,10 +139,11 @@ struct Plan {
   std::vector<std::pair<Index, FaceLabels>> rungs;  ///< (n, labels) of each triangle (n, copy 0, copy 1)
 };
 
-/// The rewrite of a plan: each face of v moves to its copy, then the new triangles follow.
-Rewrite plan_rewrite(const PopSite& site, const Plan& plan) {
+/// The part of a pop's rewrite that every kind shares: v becomes the new vertices at `copies`
+/// (taking v's velocity and attributes), and each face of v moves to the copy `side` gives it.
+Rewrite split_site(const PopSite& site, std::span<const Vec3> copies, std::span<const std::uint8_t> side) {
   Rewrite r;
-  for (const Vec3& p : plan.copy) {
+  for (const Vec3& p : copies) {
     Rewrite::NewVertex nv;
     nv.weights = {{site.v, 1.0}};
     nv.position = p;
@@ -151,11 +152,30 @@ Rewrite plan_rewrite(const PopSite& site, const Plan& plan) {
   for (std::size_t i = 0; i < site.faces.size(); ++i) {
     Tri tri = site.tris[i];
     for (int k = 0; k < 3; ++k) {
-      if (tri[k] == site.v) tri[k] = -1 - plan.side[i];
+      if (tri[k] == site.v) tri[k] = -1 - side[i];
     }
     r.remove_faces.push_back(site.faces[i]);
     r.add_faces.push_back({tri, site.labels[i], site.faces[i]});
   }
+  return r;
+}
+
+/// Total area of v's faces once each has moved to the copy `side` gives it.
+double moved_area(const FoamMesh& mesh, const PopSite& site, std::span<const Vec3> copies,
+                  std::span<const std::uint8_t> side) {
+  double area = 0;
+  for (std::size_t i = 0; i < site.faces.size(); ++i) {
+    const Tri& tri = site.tris[i];
+    std::array<Vec3, 3> p;
+    for (int k = 0; k < 3; ++k) p[k] = tri[k] == site.v ? copies[side[i]] : mesh.position(VertexId(tri[k]));
+    area += triangle_area(p[0], p[1], p[2]);
+  }
+  return area;
+}
+
+/// The rewrite of a plan: each face of v moves to its copy, then the new triangles follow.
+Rewrite plan_rewrite(const PopSite& site, const Plan& plan) {
+  Rewrite r = split_site(site, plan.copy, plan.side);
   for (const auto& [n, labels] : plan.rungs) r.add_faces.push_back({{n, -1, -2}, labels, -1});
   r.remove_vertices = {site.v};
   return r;
@@ -215,13 +235,7 @@ std::string plan_pop(const FoamMesh& mesh, const PopSite& site, Label s, Label t
   }
   plan.copy = {x + 0.5 * pull_apart * d, x - 0.5 * pull_apart * d};
   plan.rungs.clear();
-  double after = 0;
-  for (std::size_t i = 0; i < nf; ++i) {
-    const Tri& tri = site.tris[i];
-    std::array<Vec3, 3> p;
-    for (int k = 0; k < 3; ++k) p[k] = tri[k] == site.v ? plan.copy[plan.side[i]] : mesh.position(VertexId(tri[k]));
-    after += triangle_area(p[0], p[1], p[2]);
-  }
+  double after = moved_area(mesh, site, plan.copy, plan.side);
   WedgeBalance balance;
   for (const PopSite::Edge& e : site.edges) {
     int transitions = 0;
@@ -425,13 +439,7 @@ std::string plan_film_pop(const FoamMesh& mesh, const PopSite& site, Label s, La
       return "the sides of the new film disagree on its orientation";
     }
   }
-  double after = 0;
-  for (std::size_t i = 0; i < nf; ++i) {
-    const Tri& tri = site.tris[i];
-    std::array<Vec3, 3> p;
-    for (int k = 0; k < 3; ++k) p[k] = tri[k] == site.v ? plan.corner[plan.side[i]] : mesh.position(VertexId(tri[k]));
-    after += triangle_area(p[0], p[1], p[2]);
-  }
+  double after = moved_area(mesh, site, plan.corner, plan.side);
   for (const FilmPlan::Rung& r : plan.rungs) {
     after += triangle_area(mesh.position(VertexId(r.n)), plan.corner[static_cast<std::size_t>(r.a)],
                            plan.corner[static_cast<std::size_t>(r.b)]);
@@ -449,21 +457,7 @@ std::string plan_film_pop(const FoamMesh& mesh, const PopSite& site, Label s, La
 }
 
 Rewrite film_rewrite(const PopSite& site, const FilmPlan& plan) {
-  Rewrite r;
-  for (const Vec3& p : plan.corner) {
-    Rewrite::NewVertex nv;
-    nv.weights = {{site.v, 1.0}};
-    nv.position = p;
-    r.new_vertices.push_back(nv);
-  }
-  for (std::size_t i = 0; i < site.faces.size(); ++i) {
-    Tri tri = site.tris[i];
-    for (int k = 0; k < 3; ++k) {
-      if (tri[k] == site.v) tri[k] = -1 - plan.side[i];
-    }
-    r.remove_faces.push_back(site.faces[i]);
-    r.add_faces.push_back({tri, site.labels[i], site.faces[i]});
-  }
+  Rewrite r = split_site(site, plan.corner, plan.side);
   for (const FilmPlan::Rung& g : plan.rungs) r.add_faces.push_back({{g.n, -1 - g.a, -1 - g.b}, g.labels, -1});
   const Index m = static_cast<Index>(plan.corner.size());
   for (Index k = 1; k + 1 < m; ++k) r.add_faces.push_back({{-1, -1 - k, -2 - k}, plan.film, -1});
