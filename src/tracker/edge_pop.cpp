@@ -142,10 +142,7 @@ std::string pop_edge(FoamMesh& mesh, Index a, Index b, const PopOptions& options
   const double angles[] = {0.0, 0.25, -0.25, 0.5, -0.5};
   // Beside a short edge the faces are often thin across it, and moving the midpoint the full p/2
   // would fold them: shorter pulls are tried too, down to the smallest the options allow.
-  std::vector<double> pulls{options.pull_apart};
-  for (double f : {0.8, 0.64}) {
-    if (f * options.pull_apart >= options.min_pull_apart) pulls.push_back(f * options.pull_apart);
-  }
+  const std::vector<double> pulls = pop_pulls(options);
   for (std::size_t i = 0; i < k; ++i) {
     for (std::size_t j = i + 2; j < k; ++j) {
       if (j - i > k - 2) continue;

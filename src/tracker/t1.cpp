@@ -467,6 +467,14 @@ Rewrite film_rewrite(const PopSite& site, const FilmPlan& plan) {
 
 }  // namespace
 
+std::vector<double> pop_pulls(const PopOptions& options) {
+  std::vector<double> pulls{options.pull_apart};
+  for (double f : {0.8, 0.64}) {
+    if (f * options.pull_apart >= options.min_pull_apart) pulls.push_back(f * options.pull_apart);
+  }
+  return pulls;
+}
+
 bool pop_protected(const FoamMesh& mesh, Index v, const PopOptions& options) {
   if (options.protect_attribute.empty()) return false;
   const auto it = mesh.vertex_attributes().find(options.protect_attribute);
@@ -498,10 +506,7 @@ std::string pop_vertex(FoamMesh& mesh, Index v, const PopOptions& options, const
   {
     const bool merged = options.merged && std::binary_search(options.merged->begin(), options.merged->end(), v);
     std::vector<FilmPlan> films;
-    std::vector<double> pulls{options.pull_apart};
-    for (double f : {0.8, 0.64}) {
-      if (f * options.pull_apart >= options.min_pull_apart) pulls.push_back(f * options.pull_apart);
-    }
+    const std::vector<double> pulls = pop_pulls(options);
     for (std::size_t i = 0; i < regions.size(); ++i) {
       for (std::size_t j = i + 1; j < regions.size(); ++j) {
         if (adjacent.count({regions[i], regions[j]})) continue;

@@ -99,6 +99,10 @@ class WedgeBalance {
   std::vector<std::pair<Label, int>> balance_;
 };
 
+/// The pull-apart distances a pop tries, longest first: p, then 0.8 p and 0.64 p where they are at
+/// least options.min_pull_apart.
+std::vector<double> pop_pulls(const PopOptions& options);
+
 /// True if `options` names a protection attribute and it is > 0 at v (no pop may move v).
 bool pop_protected(const FoamMesh& mesh, Index v, const PopOptions& options);
 

@@ -219,8 +219,8 @@ TrackerReport track(FoamMesh& mesh, const TrackerSettings& s) {
     for (const Candidate& c : cand) {
       if (!mesh.alive(VertexId(c.a)) || !mesh.alive(VertexId(c.b))) continue;
       const double target = size_at(size, c.a, c.b);
-      if (edge_len(mesh, c.a, c.b) >= s.min_edge_ratio * target) continue;
       const double len = edge_len(mesh, c.a, c.b);
+      if (len >= s.min_edge_ratio * target) continue;
       Index merged = -1;
       const std::string why = collapse_edge(mesh, c.a, c.b, local(target), &grid, t1_length, &merged);
       // An edge far below the target that cannot collapse (typically the link condition: its ends
