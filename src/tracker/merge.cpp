@@ -6,12 +6,16 @@
 // of X, Y and Z. The whole contact patch is welded at once, so a first contact does not leave a
 // point contact behind.
 #include <algorithm>
+#include <atomic>
 #include <limits>
 #include <optional>
 #include <map>
 #include <queue>
 #include <set>
 #include <sstream>
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
 
 #include "plateau/geometry.hpp"
 #include "plateau/mesh.hpp"
@@ -131,6 +135,54 @@ struct Contact {
   double distance = 0;
 };
 
+/// The nearest face of another sheet that faces film vertex v across a region, closer than
+/// `radius` (face < 0 if none): not within `exclude_rings` of v, and with the same region
+/// between them seen from both sides and different regions beyond.
+Contact nearest_contact(const FoamMesh& mesh, Index v, double radius, const MergeSettings& s, const FaceGrid& grid) {
+  Contact best;
+  best.distance = std::numeric_limits<double>::infinity();
+  const auto regs = sheet_regions(mesh, v);
+  if (!regs) return best;
+  const Vec3& p = mesh.position(VertexId(v));
+  const Vec3 r = Vec3::Constant(radius);
+  std::set<Index> near;  // within exclude_rings of v (v and its first ring included)
+  bool near_built = false;
+  // The tests are all filters: the cheap geometric ones come first, the neighbourhoods are
+  // gathered only for faces that pass them.
+  for (Index f : grid.query(mesh, p - r, p + r)) {
+    const Tri& t = mesh.tri(FaceId(f));
+    if (t[0] == v || t[1] == v || t[2] == v) continue;
+    {
+      // Cheap rejection: farther than the radius from the face's plane.
+      const Vec3 n = face_normal2(mesh, f);
+      const double nn = n.norm();
+      if (nn > 0 && std::abs((p - mesh.position(VertexId(t[0]))).dot(n)) > radius * nn) continue;
+    }
+    Vec3 q = p;
+    const double d = point_triangle_distance(p, mesh.position(VertexId(t[0])), mesh.position(VertexId(t[1])),
+                                             mesh.position(VertexId(t[2])), &q);
+    if (d >= radius || d >= best.distance) continue;
+    if (!near_built) {
+      near = ring_set(mesh, v, std::max(1, s.exclude_rings));
+      near_built = true;
+    }
+    if (near.count(t[0]) || near.count(t[1]) || near.count(t[2])) continue;
+    // The region between them, seen from both sides, must be the same.
+    const FaceLabels fl = mesh.labels(FaceId(f));
+    const Vec3 nf = face_normal2(mesh, f);
+    const Label face_side = (p - q).dot(nf) > 0 ? fl.front : fl.back;
+    const Vec3 nv = normal_into(mesh, v, regs->first);
+    const Label vertex_side = (q - p).dot(nv) > 0 ? regs->first : regs->second;
+    if (face_side != vertex_side) continue;
+    const Label gap = face_side;
+    const Label mine = regs->first == gap ? regs->second : regs->first;
+    const Label theirs = fl.other(gap);
+    if (mine == theirs) continue;  // equal outer regions: a pinch, not a merge
+    best = {gap, mine, theirs, f, d};
+  }
+  return best;
+}
+
 /// The face's winding in the orientation whose front is `front` (reversed if needed).
 Tri canonical(const FoamMesh& mesh, Index f, Label front) {
   Tri t = mesh.tri(FaceId(f));
@@ -214,56 +266,22 @@ MergeReport merge_sheets(FoamMesh& mesh, const MergeSettings& s, const RewriteRu
   for (int round = 0; round < s.max_merges; ++round) {
     // 1. Vertices of a sheet near a facing, topologically distant sheet.
     const std::vector<int> hops = hops_to_features(mesh, s.feature_rings);
+    // A merge starts only where some vertex is within the merge distance: that is looked for
+    // first, in parallel and with the smaller search radius (most steps have no contact at all).
+    std::atomic<bool> triggered = false;
+    tbb::parallel_for(tbb::blocked_range<Index>(0, mesh.vertex_slots(), 512), [&](const tbb::blocked_range<Index>& r) {
+      for (Index v = r.begin(); v < r.end() && !triggered.load(std::memory_order_relaxed); ++v) {
+        if (!mesh.alive(VertexId(v)) || hops[v] < s.feature_rings) continue;
+        if (nearest_contact(mesh, v, s.merge_distance, s, *grid).face >= 0) triggered = true;
+      }
+    });
+    if (!triggered) break;
     std::map<Index, Contact> contact;
-    bool triggered = false;
     for (Index v = 0; v < mesh.vertex_slots(); ++v) {
       if (!mesh.alive(VertexId(v)) || hops[v] < s.feature_rings) continue;
-      const auto regs = sheet_regions(mesh, v);
-      if (!regs) continue;
-      const Vec3& p = mesh.position(VertexId(v));
-      const Vec3 r = Vec3::Constant(s.patch_distance);
-      std::set<Index> near;
-      bool near_built = false;
-      Contact best;
-      best.distance = std::numeric_limits<double>::infinity();
-      const std::vector<VertexId> ring1 = mesh.vertex_neighbors(VertexId(v));
-      const auto in_ring1 = [&](Index u) { return std::binary_search(ring1.begin(), ring1.end(), VertexId(u)); };
-      for (Index f : grid->query(mesh, p - r, p + r)) {
-        const Tri& t = mesh.tri(FaceId(f));
-        if (t[0] == v || t[1] == v || t[2] == v || in_ring1(t[0]) || in_ring1(t[1]) || in_ring1(t[2])) continue;
-        {
-          // Cheap rejection: farther than the patch distance from the face's plane.
-          const Vec3 n = face_normal2(mesh, f);
-          const double nn = n.norm();
-          if (nn > 0 && std::abs((p - mesh.position(VertexId(t[0]))).dot(n)) > s.patch_distance * nn) continue;
-        }
-        Vec3 q;
-        const double d = point_triangle_distance(p, mesh.position(VertexId(t[0])), mesh.position(VertexId(t[1])),
-                                                 mesh.position(VertexId(t[2])), &q);
-        if (d >= s.patch_distance || d >= best.distance) continue;
-        if (!near_built) {
-          near = ring_set(mesh, v, s.exclude_rings);
-          near_built = true;
-        }
-        if (near.count(t[0]) || near.count(t[1]) || near.count(t[2])) continue;
-        // The region between them, seen from both sides, must be the same.
-        const FaceLabels fl = mesh.labels(FaceId(f));
-        const Vec3 nf = face_normal2(mesh, f);
-        const Label face_side = (p - q).dot(nf) > 0 ? fl.front : fl.back;
-        const Vec3 nv = normal_into(mesh, v, regs->first);
-        const Label vertex_side = (q - p).dot(nv) > 0 ? regs->first : regs->second;
-        if (face_side != vertex_side) continue;
-        const Label gap = face_side;
-        const Label mine = regs->first == gap ? regs->second : regs->first;
-        const Label theirs = fl.other(gap);
-        if (mine == theirs) continue;  // equal outer regions: a pinch, not a merge
-        best = {gap, mine, theirs, f, d};
-      }
-      if (best.face < 0) continue;
-      contact[v] = best;
-      if (best.distance < s.merge_distance) triggered = true;
+      const Contact best = nearest_contact(mesh, v, s.patch_distance, s, *grid);
+      if (best.face >= 0) contact[v] = best;
     }
-    if (!triggered) break;
 
     // 2. Contact patches, paired with the patch of the sheet they face.
     const std::vector<std::set<Index>> patches = patches_of(mesh, contact);

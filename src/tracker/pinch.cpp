@@ -193,32 +193,35 @@ struct NeighborTable {
 PinchReport pinch_necks(FoamMesh& mesh, const PinchSettings& s, const RewriteRules& rules, FaceGrid* grid,
                         std::vector<std::string>* log) {
   PinchReport rep;
-  // The neighbour lists of the current mesh: built once, and again after each cut.
+  // The neighbour lists and film pairs of the current mesh: built once, and again after each cut.
   NeighborTable neighbors(mesh);
+  std::vector<FaceLabels> sheet;  // the film pair of each free single-film vertex, else {-1, -1}
+  const auto rebuild_sheets = [&] {
+    sheet.assign(mesh.vertex_slots(), FaceLabels{-1, -1});
+    for (Index v = 0; v < mesh.vertex_slots(); ++v) {
+      FaceLabels pair;
+      if (mesh.alive(VertexId(v)) && !mesh.constrained(VertexId(v)) && same_sheet(mesh, v, pair)) sheet[v] = pair;
+    }
+  };
+  rebuild_sheets();
+  // Adjacency to a and to b by stamps: near_a[v] == a when v is a neighbour of a (likewise b).
+  std::vector<Index> near_a(mesh.vertex_slots(), -1);
+  std::vector<Index> near_b(mesh.vertex_slots(), -1);
   for (Index a = 0; a < mesh.vertex_slots(); ++a) {
-    if (!mesh.alive(VertexId(a)) || mesh.constrained(VertexId(a))) continue;
-    FaceLabels pair;
-    if (!same_sheet(mesh, a, pair)) continue;
+    if (a >= static_cast<Index>(sheet.size()) || sheet[a].front < 0) continue;
+    const FaceLabels pair = sheet[a];
     // Chordless cycles a-b-c (not a triangle) and a-b-c-d through a, of free vertices of the
     // same film, shorter than the cut length: candidate waists.
-    const auto usable = [&](Index v) {
-      FaceLabels p;
-      return !mesh.constrained(VertexId(v)) && same_sheet(mesh, v, p) && p == pair;
-    };
+    const auto usable = [&](Index v) { return sheet[v] == pair; };
     const auto len = [&](Index u, Index v) { return (mesh.position(VertexId(u)) - mesh.position(VertexId(v))).norm(); };
-    const auto adjacent = [&](Index u, Index v) {
-      for (Index f : mesh.vertex_faces(VertexId(u))) {
-        const Tri& t = mesh.tri(FaceId(f));
-        if (t[0] == v || t[1] == v || t[2] == v) return true;
-      }
-      return false;
-    };
+    for (const Index w : neighbors.of(a)) near_a[w] = a;
     std::vector<Loop> loops;
     for (const Index b : neighbors.of(a)) {
       if (b <= a || len(a, b) >= s.cut_length || !usable(b)) continue;
+      bool b_marked = false;
       for (const Index c : neighbors.of(b)) {
         if (c <= a || c == b || len(b, c) + len(a, b) >= s.cut_length || !usable(c)) continue;
-        if (adjacent(a, c)) {
+        if (near_a[c] == a) {
           bool is_face = false;
           for (FaceId f : mesh.edge_faces(VertexId(a), VertexId(b))) {
             const Tri& t = mesh.tri(f);
@@ -232,7 +235,12 @@ PinchReport pinch_necks(FoamMesh& mesh, const PinchSettings& s, const RewriteRul
           // The perimeter's partial sums only grow (rounding is monotone): past the cut length
           // after three edges, the fourth cannot bring it back.
           if (len(a, b) + len(b, c) + len(c, d) >= s.cut_length) continue;
-          if (!adjacent(d, a) || adjacent(d, b) || !usable(d)) continue;
+          if (near_a[d] != a) continue;
+          if (!b_marked) {
+            for (const Index w : neighbors.of(b)) near_b[w] = b;
+            b_marked = true;
+          }
+          if (near_b[d] == b || !usable(d)) continue;
           if (len(a, b) + len(b, c) + len(c, d) + len(d, a) < s.cut_length) loops.push_back({a, b, c, d});
         }
       }
@@ -250,6 +258,9 @@ PinchReport pinch_necks(FoamMesh& mesh, const PinchSettings& s, const RewriteRul
           log->push_back(os.str());
         }
         neighbors.rebuild(mesh);
+        rebuild_sheets();
+        near_a.assign(mesh.vertex_slots(), -1);
+        near_b.assign(mesh.vertex_slots(), -1);
         break;  // the waist's vertices are gone
       }
       if (why != kNotANeck) {
