@@ -39,6 +39,11 @@ struct FlowSettings {
   JunctionRule junction_rule = JunctionRule::ConstraintGradient;
   double cfl_safety = 0.9;        ///< fraction of the stability bound a sub-step may use
   double max_travel = 0.3;        ///< largest move per sub-step, as a fraction of the shortest incident edge
+  /// The most sub-steps the travel bound may ask for on account of free vertices: beyond it the
+  /// fastest free vertices are slowed instead (their travel per sub-step held to max_travel × their
+  /// shortest edge), so that one edge too short for the step does not stall the whole mesh.
+  /// Scripted motion is always sub-stepped in full.
+  int max_travel_substeps = 16;
   bool adaptive_substeps = true;  ///< sub-step when dt exceeds the bound (logged); else error
   /// Displacement limiter: no two primitives that share no vertex (point-triangle, edge-edge) come
   /// closer than `clearance` during a sub-step (see limit_displacements()).
@@ -65,6 +70,7 @@ struct StepReport {
   Index limited = 0;   ///< vertex moves shortened by the displacement limiter (summed over sub-steps)
   Index unresolved = 0;  ///< primitive pairs only scripted motion brought too close
   Index frozen = 0;    ///< vertex moves undone by the exact check
+  Index slowed = 0;    ///< free vertex moves held to the travel bound (summed over sub-steps)
   StepTimings timings;
 };
 

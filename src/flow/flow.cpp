@@ -9,6 +9,7 @@
 #include <chrono>
 #include <cmath>
 #include <limits>
+#include <numeric>
 #include <sstream>
 
 #include "plateau/error.hpp"
@@ -130,10 +131,10 @@ StepReport flow_step(FoamMesh& mesh, const FlowSettings& s, const std::function<
   }
   // Advective bound: no vertex may travel more than a fraction of its shortest edge in one
   // sub-step (the acoustic bound above does not prevent small triangles from inverting during a
-  // violent transient).
-  {
-    const Index nv = mesh.vertex_slots();
-    std::vector<double> shortest(nv, std::numeric_limits<double>::infinity());
+  // violent transient). Free vertices ask for at most max_travel_substeps; past that the fastest
+  // are slowed to the bound instead.
+  const auto shortest_edges = [&mesh] {
+    std::vector<double> shortest(mesh.vertex_slots(), std::numeric_limits<double>::infinity());
     for (FaceId f : mesh.faces()) {
       const Tri& t = mesh.tri(f);
       for (int k = 0; k < 3; ++k) {
@@ -142,7 +143,16 @@ StepReport flow_step(FoamMesh& mesh, const FlowSettings& s, const std::function<
         shortest[t[(k + 1) % 3]] = std::min(shortest[t[(k + 1) % 3]], len);
       }
     }
-    double worst = 0;  // largest (travel in dt) / (allowed travel)
+    return shortest;
+  };
+  bool slow_free = false;
+  Index over_bound = 0;  // free vertices that will be slowed
+  {
+    const Index nv = mesh.vertex_slots();
+    const std::vector<double> shortest = shortest_edges();
+    std::vector<double> need(nv, 0.0);  // (travel in dt) / (allowed travel)
+    double worst_free = 0;
+    double worst_scripted = 0;
     for (Index v = 0; v < nv; ++v) {
       if (!mesh.alive(VertexId(v))) continue;
       // Scripted motion counts too: it is sub-stepped rather than left to break the bound.
@@ -150,20 +160,29 @@ StepReport flow_step(FoamMesh& mesh, const FlowSettings& s, const std::function<
       if (!mesh.constrained(VertexId(v))) {
         if (!(mass[v] > 0)) continue;
         u += s.dt * (-beta_of(s) * grad[v] / mass[v] + s.gravity);
+        need[v] = u.norm() * s.dt / (s.max_travel * shortest[v]);
+        worst_free = std::max(worst_free, need[v]);
+      } else {
+        worst_scripted = std::max(worst_scripted, u.norm() * s.dt / (s.max_travel * shortest[v]));
       }
-      worst = std::max(worst, u.norm() * s.dt / (s.max_travel * shortest[v]));
     }
-    const int na = static_cast<int>(std::ceil(worst));
-    if (na > n) {
-      if (na > 10000) throw SimulationError("vertices would move more than 10000 times their edge length in one step: the flow has become unstable");
-      n = na;
+    const double cap = std::max(1, s.max_travel_substeps);
+    const double worst = std::max(worst_scripted, std::min(worst_free, cap));
+    if (!(worst <= 10000)) {
+      throw SimulationError("vertices would move more than 10000 times their edge length in one step: the flow has become unstable");
+    }
+    n = std::max(n, static_cast<int>(std::ceil(worst)));
+    if (worst_free > n) {
+      slow_free = true;
+      for (Index v = 0; v < nv; ++v) over_bound += need[v] > n ? 1 : 0;
     }
   }
   rep.substeps = n;
-  if (n > 1 && log) {
+  if ((n > 1 || slow_free) && log) {
     std::ostringstream os;
     os << "dt " << s.dt << " exceeds the stability bound " << bound << " (or would move vertices more than "
        << s.max_travel << " of their shortest edge); taking " << n << " sub-steps";
+    if (slow_free) os << ", slowing " << over_bound << " vertices beside edges too short for " << n << " sub-steps";
     log(os.str());
   }
   const double h = s.dt / n;
@@ -171,6 +190,8 @@ StepReport flow_step(FoamMesh& mesh, const FlowSettings& s, const std::function<
   const double damp = std::pow(s.damping, 1.0 / n);
   const double delta = s.clearance > 0 ? s.clearance : 1e-3 * mean_edge_length_of(mesh);
   std::vector<Vec3> before;
+  std::vector<double> shortest;  // per sub-step, when free vertices are slowed
+  std::vector<Index> slowed;
   rep.timings.other += ms_since(t_start);
   for (int sub = 0; sub < n; ++sub) {
     auto t0 = Clock::now();
@@ -183,16 +204,29 @@ StepReport flow_step(FoamMesh& mesh, const FlowSettings& s, const std::function<
     const Index nv = mesh.vertex_slots();
     auto pos = mesh.positions();
     auto vel = mesh.velocities();
+    if (slow_free) {
+      shortest = shortest_edges();
+      slowed.assign(nv, 0);
+    }
     if (s.limiter || s.exact_check) before.assign(pos.begin(), pos.end());
     tbb::parallel_for(tbb::blocked_range<Index>(0, nv, 2048), [&](const tbb::blocked_range<Index>& r) {
       for (Index v = r.begin(); v < r.end(); ++v) {
         if (!mesh.alive(VertexId(v))) continue;
         if (!mesh.constrained(VertexId(v)) && mass[v] > 0) {
           vel[v] += h * (-beta * grad[v] / mass[v] + s.gravity);
+          if (slow_free) {
+            const double allowed = s.max_travel * shortest[v];
+            const double travel = h * vel[v].norm();
+            if (travel > allowed) {
+              vel[v] *= allowed / travel;
+              ++slowed[v];
+            }
+          }
         }
         pos[v] += h * vel[v];
       }
     });
+    if (slow_free) rep.slowed += std::accumulate(slowed.begin(), slowed.end(), Index{0});
     rep.timings.other += ms_since(t0);
     if (s.volume_correction) {
       t0 = Clock::now();

@@ -38,6 +38,7 @@ const std::vector<std::string> kFlowKeys = {"dt",
                                             "junction_rule",
                                             "cfl_safety",
                                             "max_travel",
+                                            "max_travel_substeps",
                                             "adaptive_substeps",
                                             "limiter",
                                             "clearance",
@@ -321,6 +322,8 @@ void parse_flow(const Parser& p, const json& f, FlowSettings& s) {
     s.cfl_safety = p.in_range(f["cfl_safety"], "flow.cfl_safety", 0, 1, true);
   if (f.contains("max_travel"))
     s.max_travel = p.in_range(f["max_travel"], "flow.max_travel", 0, 10, true);
+  if (f.contains("max_travel_substeps"))
+    s.max_travel_substeps = p.small_int(f["max_travel_substeps"], "flow.max_travel_substeps", 1);
   if (f.contains("adaptive_substeps"))
     s.adaptive_substeps = p.boolean(f["adaptive_substeps"], "flow.adaptive_substeps");
   if (f.contains("limiter")) s.limiter = p.boolean(f["limiter"], "flow.limiter");
@@ -765,6 +768,7 @@ json scene_to_json(const Scene& s) {
                {"junction_rule", junction_rule_name(f.junction_rule)},
                {"cfl_safety", f.cfl_safety},
                {"max_travel", f.max_travel},
+               {"max_travel_substeps", f.max_travel_substeps},
                {"adaptive_substeps", f.adaptive_substeps},
                {"limiter", f.limiter},
                {"clearance", f.clearance},

@@ -53,6 +53,23 @@ double angle_at(const Vec3& apex, const Vec3& p, const Vec3& q) {
   return std::atan2(u.cross(w).norm(), u.dot(w));
 }
 
+/// `rules` relaxed to the worst angles and area among v's faces.
+RewriteRules no_worse_than_faces_at(const FoamMesh& mesh, Index v, const RewriteRules& rules) {
+  RewriteRules r = rules;
+  for (Index f : mesh.vertex_faces(VertexId(v))) {
+    const Tri& t = mesh.tri(FaceId(f));
+    const Vec3& p0 = mesh.position(VertexId(t[0]));
+    const Vec3& p1 = mesh.position(VertexId(t[1]));
+    const Vec3& p2 = mesh.position(VertexId(t[2]));
+    for (double a : {angle_at(p0, p1, p2), angle_at(p1, p2, p0), angle_at(p2, p0, p1)}) {
+      r.min_angle_rad = std::min(r.min_angle_rad, a);
+      r.max_angle_rad = std::max(r.max_angle_rad, a);
+    }
+    r.min_area = std::min(r.min_area, triangle_area(p0, p1, p2));
+  }
+  return r;
+}
+
 }  // namespace
 
 std::string apply_rewrite(FoamMesh& mesh, const Rewrite& r, const RewriteRules& rules, FaceGrid* grid) {
@@ -283,36 +300,28 @@ std::string smooth_vertex(FoamMesh& mesh, Index v, double weight, const RewriteR
 }
 
 std::string relocate_vertex(FoamMesh& mesh, Index v, const RewriteRules& rules, FaceGrid* grid) {
-  if (vertex_rank(mesh, v) != VertexRank::Manifold) return "not a film vertex";
+  const VertexRank rank = vertex_rank(mesh, v);
+  if (rank != VertexRank::Manifold && rank != VertexRank::Triple) return "held in place";
   // The faces around v are already below the thresholds (that is why it is moved): the moved
   // faces need only be no worse than the worst of them now.
-  RewriteRules r = rules;
-  for (Index f : mesh.vertex_faces(VertexId(v))) {
-    const Tri& t = mesh.tri(FaceId(f));
-    const Vec3& p0 = mesh.position(VertexId(t[0]));
-    const Vec3& p1 = mesh.position(VertexId(t[1]));
-    const Vec3& p2 = mesh.position(VertexId(t[2]));
-    for (double a : {angle_at(p0, p1, p2), angle_at(p1, p2, p0), angle_at(p2, p0, p1)}) {
-      r.min_angle_rad = std::min(r.min_angle_rad, a);
-      r.max_angle_rad = std::max(r.max_angle_rad, a);
-    }
-    r.min_area = std::min(r.min_area, triangle_area(p0, p1, p2));
-  }
+  RewriteRules r = no_worse_than_faces_at(mesh, v, rules);
   // Normals of the near-degenerate faces say nothing: the fold test is made on the result instead,
-  // against the film's normal at v.
+  // each face against the normal at v of the film it belongs to.
   r.max_normal_turn_rad = std::numbers::pi;
-  const auto regs = vertex_regions(mesh, VertexId(v));
-  if (regs.size() != 2) return "not a single film";
-  Vec3 n = sheet_normal(mesh, VertexId(v), regs[0], regs[1]);
-  if (!(n.norm() > 0)) return "no normal";
+  std::vector<std::pair<Index, Vec3>> film_normal;
+  for (Index f : mesh.vertex_faces(VertexId(v))) {
+    const FaceLabels l = mesh.labels(FaceId(f));
+    const Vec3 n = sheet_normal(mesh, VertexId(v), l.back, l.front);
+    if (!(n.norm() > 0)) return "no normal";
+    film_normal.emplace_back(f, n);
+  }
   const Vec3 x0 = mesh.position(VertexId(v));
   std::string why = smooth_vertex(mesh, v, 1.0, r, grid);
   if (!why.empty()) return why;
-  for (Index f : mesh.vertex_faces(VertexId(v))) {
+  for (const auto& [f, n] : film_normal) {
     const Tri& t = mesh.tri(FaceId(f));
-    Vec3 fn = triangle_area_normal(mesh.position(VertexId(t[0])), mesh.position(VertexId(t[1])),
-                                   mesh.position(VertexId(t[2])));
-    if (mesh.labels(FaceId(f)).front != regs[1]) fn = -fn;  // as if the face pointed into regs[1]
+    const Vec3 fn = triangle_area_normal(mesh.position(VertexId(t[0])), mesh.position(VertexId(t[1])),
+                                         mesh.position(VertexId(t[2])));
     if (!(fn.dot(n) > 0)) {
       Rewrite back;
       back.moves.push_back({v, x0});
@@ -321,6 +330,87 @@ std::string relocate_vertex(FoamMesh& mesh, Index v, const RewriteRules& rules, 
     }
   }
   return {};
+}
+
+std::string remove_film_vertex(FoamMesh& mesh, Index v, const RewriteRules& rules, FaceGrid* grid) {
+  if (vertex_rank(mesh, v) != VertexRank::Manifold) return "not a film vertex";
+  const auto faces = mesh.vertex_faces(VertexId(v));
+  if (faces.size() < 3) return "too few faces";
+  // Every face in the orientation whose front is the first face's front: the ring of v then runs
+  // x -> y for each face (v, x, y).
+  const FaceLabels labels = mesh.labels(FaceId(faces[0]));
+  std::vector<std::pair<Index, Index>> ring_edges;
+  Vec3 normal = Vec3::Zero();
+  for (Index f : faces) {
+    Tri t = mesh.tri(FaceId(f));
+    const FaceLabels l = mesh.labels(FaceId(f));
+    if (l == labels.flipped()) {
+      std::swap(t[1], t[2]);
+    } else if (!(l == labels)) {
+      return "not a single film";
+    }
+    while (t[0] != v) t = {t[1], t[2], t[0]};
+    ring_edges.emplace_back(t[1], t[2]);
+    normal += triangle_area_normal(mesh.position(VertexId(t[0])), mesh.position(VertexId(t[1])),
+                                   mesh.position(VertexId(t[2])));
+  }
+  // The ring as one cycle.
+  std::vector<Index> ring = {ring_edges[0].first};
+  while (ring.size() <= ring_edges.size()) {
+    const Index last = ring.back();
+    const auto it = std::find_if(ring_edges.begin(), ring_edges.end(), [&](const auto& e) { return e.first == last; });
+    if (it == ring_edges.end()) return "the ring of the vertex is not a cycle";
+    if (it->second == ring[0]) break;
+    ring.push_back(it->second);
+  }
+  const std::size_t k = ring.size();
+  if (k != faces.size()) return "the ring of the vertex is not a cycle";
+  // The triangulation of the ring with the largest smallest angle (dynamic programming over
+  // polygon chords) among those that fold no triangle against the film and add no edge the mesh
+  // already has.
+  const auto pos = [&](std::size_t i) -> const Vec3& { return mesh.position(VertexId(ring[i])); };
+  const auto quality = [&](std::size_t i, std::size_t m, std::size_t j) {
+    const Vec3& a = pos(i);
+    const Vec3& b = pos(m);
+    const Vec3& c = pos(j);
+    if (!(triangle_area_normal(a, b, c).dot(normal) > 0)) return -1.0;
+    return std::min({angle_at(a, b, c), angle_at(b, c, a), angle_at(c, a, b)});
+  };
+  const auto chord_ok = [&](std::size_t i, std::size_t j) {
+    return j == i + 1 || (i == 0 && j == k - 1) || !has_edge(mesh, ring[i], ring[j]);
+  };
+  std::vector<double> best(k * k, -1.0);
+  std::vector<std::size_t> split(k * k, 0);
+  for (std::size_t i = 0; i + 1 < k; ++i) best[i * k + i + 1] = std::numeric_limits<double>::infinity();
+  for (std::size_t len = 2; len < k; ++len) {
+    for (std::size_t i = 0; i + len < k; ++i) {
+      const std::size_t j = i + len;
+      if (!chord_ok(i, j)) continue;
+      for (std::size_t m = i + 1; m < j; ++m) {
+        const double q = std::min({best[i * k + m], best[m * k + j], quality(i, m, j)});
+        if (q > best[i * k + j]) {
+          best[i * k + j] = q;
+          split[i * k + j] = m;
+        }
+      }
+    }
+  }
+  if (!(best[k - 1] > 0)) return "no triangulation of its ring keeps the film unfolded";
+  Rewrite r;
+  for (Index f : faces) r.remove_faces.push_back(f);
+  std::vector<std::pair<std::size_t, std::size_t>> todo = {{0, k - 1}};
+  while (!todo.empty()) {
+    const auto [i, j] = todo.back();
+    todo.pop_back();
+    if (j < i + 2) continue;
+    const std::size_t m = split[i * k + j];
+    r.add_faces.push_back({{ring[i], ring[m], ring[j]}, labels, -1});
+    todo.emplace_back(i, m);
+    todo.emplace_back(m, j);
+  }
+  r.remove_vertices = {v};
+  // As for relocation: the faces there are already bad, the new ones need only be no worse.
+  return apply_rewrite(mesh, r, no_worse_than_faces_at(mesh, v, rules), grid);
 }
 
 }  // namespace plateau

@@ -43,9 +43,16 @@ std::string flip_edge(FoamMesh& mesh, Index a, Index b, const RewriteRules& rule
 /// vertices stay.
 std::string smooth_vertex(FoamMesh& mesh, Index v, double weight, const RewriteRules& rules, FaceGrid* grid);
 
-/// Moves film vertex v all the way to its neighbours' centroid (tangentially), for an edge too
-/// short to keep that cannot be collapsed: the moved faces must pass `rules` or be no worse than
-/// the worst face at v now. "" after moving, else why not.
+/// Moves free vertex v all the way to its neighbours' centroid, tangentially (a film vertex in the
+/// film's tangent plane, a border vertex along its border), for an edge too short to keep that
+/// cannot be collapsed: the moved faces must pass `rules` or be no worse than the worst face at v
+/// now, and none may fold against its film's normal at v. "" after moving, else why not.
 std::string relocate_vertex(FoamMesh& mesh, Index v, const RewriteRules& rules, FaceGrid* grid);
+
+/// Removes film vertex v, filling its ring with the triangulation of largest smallest angle that
+/// adds no edge the mesh already has and folds no triangle against the film; for an edge too short
+/// to keep whose collapse the link condition refuses. The new faces need only be no worse than the
+/// worst face at v now. "" after removing, else why not.
+std::string remove_film_vertex(FoamMesh& mesh, Index v, const RewriteRules& rules, FaceGrid* grid);
 
 }  // namespace plateau

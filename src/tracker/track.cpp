@@ -226,11 +226,20 @@ TrackerReport track(FoamMesh& mesh, const TrackerSettings& s) {
       // An edge far below the target that cannot collapse (typically the link condition: its ends
       // share a third neighbour) would otherwise stay and, with ordinary forces on its ends, ask
       // the flow for thousands of sub-steps: its film end is moved away instead.
+      // If no end can be moved, a film end is removed and its ring filled in again.
       if (!why.empty() && len < 0.1 * target) {
+        bool fixed = false;
         for (Index v : {c.a, c.b}) {
           if (relocate_vertex(mesh, v, local(target), &grid).empty()) {
             ++rep.smoothed;
+            fixed = true;
             break;
+          }
+        }
+        for (Index v : {c.a, c.b}) {
+          if (!fixed && remove_film_vertex(mesh, v, local(target), &grid).empty()) {
+            ++rep.collapses;
+            fixed = true;
           }
         }
       }

@@ -1,5 +1,7 @@
 #include <gtest/gtest.h>
 
+#include <limits>
+
 #include "fixtures.hpp"
 #include "plateau/edges.hpp"
 #include "plateau/flow.hpp"
@@ -132,6 +134,69 @@ TEST(Flow, SubStepsAboveTheStabilityBound) {
   EXPECT_EQ(log.size(), 1u);
   fs.adaptive_substeps = false;
   EXPECT_THROW(flow_step(s.mesh, fs), std::exception);
+}
+
+namespace {
+
+/// Shortest edge at v.
+double shortest_edge_at(const FoamMesh& m, VertexId v) {
+  double best = std::numeric_limits<double>::infinity();
+  for (VertexId w : m.vertex_neighbors(v)) best = std::min(best, (m.position(w) - m.position(v)).norm());
+  return best;
+}
+
+/// A cube bubble whose vertex `v` is kicked outwards so hard that it would travel 1000 times the
+/// allowed fraction of its shortest edge in one step (dt well inside the acoustic bound).
+struct Kicked {
+  GeneratedScene s;
+  FlowSettings fs;
+  VertexId v{0};
+  double shortest = 0;
+};
+
+Kicked kicked_cube(bool scripted) {
+  Kicked k{prepared(make_cube_bubble(8, 1.0)), {}, VertexId(0), 0};
+  k.fs.dt = 0.5 * stable_time_step(k.s.mesh, k.fs.surface_tension);
+  Vec3 centre = Vec3::Zero();
+  for (VertexId w : k.s.mesh.vertices()) centre += k.s.mesh.position(w);
+  centre /= static_cast<double>(k.s.mesh.num_vertices());
+  k.shortest = shortest_edge_at(k.s.mesh, k.v);
+  const Vec3 out = (k.s.mesh.position(k.v) - centre).normalized();
+  k.s.mesh.velocity(k.v) = 1000.0 * k.fs.max_travel * k.shortest / k.fs.dt * out;
+  k.s.mesh.set_constrained(k.v, scripted);
+  return k;
+}
+
+}  // namespace
+
+TEST(Flow, FreeVerticesPastTheTravelCapAreSlowedInsteadOfSubStepped) {
+  Kicked k = kicked_cube(false);
+  k.fs.max_travel_substeps = 4;
+  const Vec3 x0 = k.s.mesh.position(k.v);
+  const StepReport r = flow_step(k.s.mesh, k.fs);
+  EXPECT_EQ(r.substeps, 4);
+  EXPECT_GE(r.slowed, 1);  // the kicked vertex (its velocity stays cut down afterwards)
+  // Four sub-steps of at most 0.3 of a shortest edge that grows by at most the distance moved:
+  // (1.3^4 - 1) = 1.86 times the first shortest edge, against 300 times unslowed.
+  EXPECT_LT((k.s.mesh.position(k.v) - x0).norm(), 1.9 * k.shortest);
+  // Without the cap the travel bound sub-steps the whole mesh instead.
+  Kicked full = kicked_cube(false);
+  full.fs.max_travel_substeps = 10000;
+  const StepReport rf = flow_step(full.s.mesh, full.fs);
+  EXPECT_GE(rf.substeps, 1000);
+  EXPECT_EQ(rf.slowed, 0);
+}
+
+TEST(Flow, ScriptedMotionIsSubSteppedPastTheTravelCap) {
+  Kicked k = kicked_cube(true);
+  k.fs.max_travel_substeps = 4;
+  const Vec3 x0 = k.s.mesh.position(k.v);
+  const Vec3 u = k.s.mesh.velocity(k.v);
+  const StepReport r = flow_step(k.s.mesh, k.fs);
+  EXPECT_GE(r.substeps, 1000);
+  EXPECT_EQ(r.slowed, 0);
+  // Scripted motion is followed exactly.
+  EXPECT_NEAR((k.s.mesh.position(k.v) - (x0 + k.fs.dt * u)).norm(), 0.0, 1e-9 * u.norm() * k.fs.dt);
 }
 
 TEST(Flow, ConstraintGradientRuleGivesTheBestPlateauAngles) {

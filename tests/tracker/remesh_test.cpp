@@ -273,5 +273,119 @@ TEST(Relocate, FilmVertexBesideANeighbourMovesToTheCentroid) {
   EXPECT_NEAR(m.position(VertexId(c)).norm(), 0.0, 1e-12);
   EXPECT_NEAR(total_area(m), 1.5 * std::sqrt(3.0), 1e-12);
   // Wire vertices are held in place.
-  EXPECT_EQ(relocate_vertex(m, 1, rules, &grid), "not a film vertex");
+  EXPECT_EQ(relocate_vertex(m, 1, rules, &grid), "held in place");
+}
+
+namespace {
+
+/// Three fins of width 1 and height 2 meeting at 120 degrees along the z axis (sectors 0, 1, 2,
+/// all open); the border runs through axis vertices at heights 0, `z_mid` and 2, the outer edges
+/// and both ends are wire. Returns the middle border vertex.
+Index three_fins(FoamMesh& m, double z_mid) {
+  const Index a0 = m.add_vertex(Vec3(0, 0, 0), Vec3::Zero(), true).idx;
+  const Index a1 = m.add_vertex(Vec3(0, 0, z_mid)).idx;
+  const Index a2 = m.add_vertex(Vec3(0, 0, 2), Vec3::Zero(), true).idx;
+  for (int k = 0; k < 3; ++k) {
+    const double t = 2.0 * std::numbers::pi / 3.0 * k;
+    const Vec3 d(std::cos(t), std::sin(t), 0);
+    Index o[3];
+    for (int j = 0; j < 3; ++j) o[j] = m.add_vertex(d + Vec3(0, 0, j), Vec3::Zero(), true).idx;
+    // Wound (axis, out, up) the normal points into the sector before the fin (k + 2 mod 3).
+    const FaceLabels l{static_cast<Label>((k + 2) % 3), static_cast<Label>(k)};
+    m.add_face({a0, o[0], o[1]}, l);
+    m.add_face({a0, o[1], a1}, l);
+    m.add_face({a1, o[1], o[2]}, l);
+    m.add_face({a1, o[2], a2}, l);
+  }
+  for (Label r = 0; r < 3; ++r) m.regions().set_open(r);
+  return a1;
+}
+
+}  // namespace
+
+TEST(Relocate, BorderVertexBesideANeighbourMovesAlongTheBorder) {
+  // The middle border vertex a thousandth above the lower end: its faces are slivers. Relocated,
+  // it slides along the border to the midpoint of its two border neighbours.
+  FoamMesh m;
+  const Index a1 = three_fins(m, 0.001);
+  ASSERT_NO_THROW(m.validate(kFull));
+  RewriteRules rules;
+  rules.min_angle_rad = 3.0 * std::numbers::pi / 180.0;
+  FaceGrid grid(m, 1.0);
+  ASSERT_EQ(relocate_vertex(m, a1, rules, &grid), "");
+  ASSERT_NO_THROW(m.validate(kFull));
+  EXPECT_NEAR((m.position(VertexId(a1)) - Vec3(0, 0, 1)).norm(), 0.0, 1e-12);
+  EXPECT_NEAR(total_area(m), 6.0, 1e-12);
+}
+
+namespace {
+
+/// The hexagonal film of the test above (centre c = vertex 0 pushed beside corner 1, corners 1-6
+/// on the wire).
+FoamMesh pushed_hexagon() {
+  FoamMesh m;
+  const Index c = m.add_vertex(Vec3(0.999, 0, 0)).idx;
+  for (int k = 0; k < 6; ++k) {
+    const double a = std::numbers::pi / 3.0 * k;
+    m.add_vertex(Vec3(std::cos(a), std::sin(a), 0), Vec3::Zero(), true);
+  }
+  for (Index k = 0; k < 6; ++k) m.add_face({c, 1 + k, 1 + (k + 1) % 6}, {1, 0});
+  m.regions().set_open(0);
+  m.regions().set_open(1);
+  return m;
+}
+
+}  // namespace
+
+TEST(RemoveFilmVertex, TheRingIsFilledWithoutTheVertex) {
+  FoamMesh m = pushed_hexagon();
+  RewriteRules rules;
+  rules.min_angle_rad = 3.0 * std::numbers::pi / 180.0;
+  FaceGrid grid(m, 1.0);
+  ASSERT_EQ(remove_film_vertex(m, 0, rules, &grid), "");
+  ASSERT_NO_THROW(m.validate(kFull));
+  EXPECT_FALSE(m.alive(VertexId(0)));
+  EXPECT_EQ(m.num_faces(), 4);  // a hexagon takes four triangles
+  EXPECT_NEAR(total_area(m), 1.5 * std::sqrt(3.0), 1e-12);
+  // The best triangulation of a regular hexagon has no angle below 30 degrees.
+  for (FaceId f : m.faces()) {
+    const Tri& t = m.tri(f);
+    for (int k = 0; k < 3; ++k) {
+      const Vec3 u = m.position(VertexId(t[(k + 1) % 3])) - m.position(VertexId(t[k]));
+      const Vec3 w = m.position(VertexId(t[(k + 2) % 3])) - m.position(VertexId(t[k]));
+      EXPECT_GE(std::atan2(u.cross(w).norm(), u.dot(w)), std::numbers::pi / 6 - 1e-12);
+    }
+  }
+  EXPECT_EQ(remove_film_vertex(m, 1, rules, &grid), "not a film vertex");
+}
+
+TEST(RemoveFilmVertex, AvoidsEdgesTheMeshAlreadyHas) {
+  // A hexagonal tent (apex 0 at height 0.5, corner 2 raised to 0.3, the others at 0) and a wire
+  // flap hanging below corners 1 and 3: 1-3 is an edge already, so the filling may not use it
+  // (every other chord passes above it).
+  FoamMesh m;
+  const Index c = m.add_vertex(Vec3(0, 0, 0.5)).idx;
+  for (int k = 0; k < 6; ++k) {
+    const double a = std::numbers::pi / 3.0 * k;
+    m.add_vertex(Vec3(std::cos(a), std::sin(a), k == 1 ? 0.3 : 0.0), Vec3::Zero(), true);
+  }
+  for (Index k = 0; k < 6; ++k) m.add_face({c, 1 + k, 1 + (k + 1) % 6}, {1, 0});
+  const Index low = m.add_vertex(Vec3(0.25, 0.43, -1.0), Vec3::Zero(), true).idx;
+  m.add_face({1, 3, low}, {1, 0});
+  m.regions().set_open(0);
+  m.regions().set_open(1);
+  ASSERT_NO_THROW(m.validate(kFull));
+  RewriteRules rules;
+  FaceGrid grid(m, 1.0);
+  ASSERT_EQ(remove_film_vertex(m, c, rules, &grid), "");
+  ASSERT_NO_THROW(m.validate(kFull));
+  EXPECT_FALSE(m.alive(VertexId(c)));
+  EXPECT_EQ(m.num_faces(), 5);
+  int on_chord = 0;
+  for (FaceId f : m.faces()) {
+    const Tri& t = m.tri(f);
+    const auto has = [&](Index v) { return t[0] == v || t[1] == v || t[2] == v; };
+    on_chord += has(1) && has(3) ? 1 : 0;
+  }
+  EXPECT_EQ(on_chord, 1);  // the flap alone
 }
