@@ -250,19 +250,32 @@ TEST(Rewrite, RefusesFoldingAFilmThroughAnotherAtASharedEdge) {
   EXPECT_EQ(check_rewrite(m, ok, rules, &grid), "");
 }
 
-TEST(Relocate, FilmVertexBesideANeighbourMovesToTheCentroid) {
-  // A flat hexagonal film on a wire (regions 0 below, 1 above, both open), its centre pushed to a
-  // thousandth of the radius from one corner: the five faces it makes with the far corners are
-  // slivers, well below the 3 degree angle rule.
+namespace {
+
+/// A hexagonal film on a wire (regions 0 below, 1 above, both open): centre vertex 0, corners 1-6
+/// (wire vertices) on the unit circle at height 0 except corner 2 at `corner_2_height`.
+FoamMesh hexagon_film(const Vec3& centre, double corner_2_height = 0.0) {
   FoamMesh m;
-  const Index c = m.add_vertex(Vec3(0.999, 0, 0)).idx;
+  const Index c = m.add_vertex(centre).idx;
   for (int k = 0; k < 6; ++k) {
     const double a = std::numbers::pi / 3.0 * k;
-    m.add_vertex(Vec3(std::cos(a), std::sin(a), 0), Vec3::Zero(), true);
+    m.add_vertex(Vec3(std::cos(a), std::sin(a), k == 1 ? corner_2_height : 0.0), Vec3::Zero(), true);
   }
   for (Index k = 0; k < 6; ++k) m.add_face({c, 1 + k, 1 + (k + 1) % 6}, {1, 0});
   m.regions().set_open(0);
   m.regions().set_open(1);
+  return m;
+}
+
+/// The flat hexagon with its centre pushed to a thousandth of the radius from corner 1: the five
+/// faces it makes with the far corners are slivers, well below the 3 degree angle rule.
+FoamMesh pushed_hexagon() { return hexagon_film(Vec3(0.999, 0, 0)); }
+
+}  // namespace
+
+TEST(Relocate, FilmVertexBesideANeighbourMovesToTheCentroid) {
+  FoamMesh m = pushed_hexagon();
+  const Index c = 0;
   ASSERT_NO_THROW(m.validate(kFull));
   RewriteRules rules;
   rules.min_angle_rad = 3.0 * std::numbers::pi / 180.0;
@@ -318,25 +331,6 @@ TEST(Relocate, BorderVertexBesideANeighbourMovesAlongTheBorder) {
   EXPECT_NEAR(total_area(m), 6.0, 1e-12);
 }
 
-namespace {
-
-/// The hexagonal film of the test above (centre c = vertex 0 pushed beside corner 1, corners 1-6
-/// on the wire).
-FoamMesh pushed_hexagon() {
-  FoamMesh m;
-  const Index c = m.add_vertex(Vec3(0.999, 0, 0)).idx;
-  for (int k = 0; k < 6; ++k) {
-    const double a = std::numbers::pi / 3.0 * k;
-    m.add_vertex(Vec3(std::cos(a), std::sin(a), 0), Vec3::Zero(), true);
-  }
-  for (Index k = 0; k < 6; ++k) m.add_face({c, 1 + k, 1 + (k + 1) % 6}, {1, 0});
-  m.regions().set_open(0);
-  m.regions().set_open(1);
-  return m;
-}
-
-}  // namespace
-
 TEST(RemoveFilmVertex, TheRingIsFilledWithoutTheVertex) {
   FoamMesh m = pushed_hexagon();
   RewriteRules rules;
@@ -363,17 +357,10 @@ TEST(RemoveFilmVertex, AvoidsEdgesTheMeshAlreadyHas) {
   // A hexagonal tent (apex 0 at height 0.5, corner 2 raised to 0.3, the others at 0) and a wire
   // flap hanging below corners 1 and 3: 1-3 is an edge already, so the filling may not use it
   // (every other chord passes above it).
-  FoamMesh m;
-  const Index c = m.add_vertex(Vec3(0, 0, 0.5)).idx;
-  for (int k = 0; k < 6; ++k) {
-    const double a = std::numbers::pi / 3.0 * k;
-    m.add_vertex(Vec3(std::cos(a), std::sin(a), k == 1 ? 0.3 : 0.0), Vec3::Zero(), true);
-  }
-  for (Index k = 0; k < 6; ++k) m.add_face({c, 1 + k, 1 + (k + 1) % 6}, {1, 0});
+  FoamMesh m = hexagon_film(Vec3(0, 0, 0.5), 0.3);
+  const Index c = 0;
   const Index low = m.add_vertex(Vec3(0.25, 0.43, -1.0), Vec3::Zero(), true).idx;
   m.add_face({1, 3, low}, {1, 0});
-  m.regions().set_open(0);
-  m.regions().set_open(1);
   ASSERT_NO_THROW(m.validate(kFull));
   RewriteRules rules;
   FaceGrid grid(m, 1.0);
