@@ -135,9 +135,51 @@ struct Contact {
   double distance = 0;
 };
 
+/// The contact of film vertex v (sheet regions `regs`) with face f, closer than `radius` and
+/// nearer than `best` (face < 0 if it is none): f not within `exclude_rings` of v (`near`, built
+/// on first use), with the same region between them seen from both sides and different regions
+/// beyond. The tests are all filters: the cheap geometric ones come first, the neighbourhood is
+/// gathered only for faces that pass them.
+Contact contact_with(const FoamMesh& mesh, Index v, const std::pair<Label, Label>& regs, Index f, double radius,
+                     double best, const MergeSettings& s, std::optional<std::set<Index>>& near) {
+  Contact none;
+  const Tri& t = mesh.tri(FaceId(f));
+  if (t[0] == v || t[1] == v || t[2] == v) return none;
+  const Vec3& p = mesh.position(VertexId(v));
+  const Vec3& p0 = mesh.position(VertexId(t[0]));
+  const Vec3& p1 = mesh.position(VertexId(t[1]));
+  const Vec3& p2 = mesh.position(VertexId(t[2]));
+  // Cheapest rejection: the face's box is farther than the radius along some axis.
+  for (int k = 0; k < 3; ++k) {
+    if (std::min({p0[k], p1[k], p2[k]}) > p[k] + radius || std::max({p0[k], p1[k], p2[k]}) < p[k] - radius) return none;
+  }
+  {
+    // Cheap rejection: farther than the radius from the face's plane.
+    const Vec3 n = face_normal2(mesh, f);
+    const double nn = n.norm();
+    if (nn > 0 && std::abs((p - p0).dot(n)) > radius * nn) return none;
+  }
+  Vec3 q = p;
+  const double d = point_triangle_distance(p, p0, p1, p2, &q);
+  if (d >= radius || d >= best) return none;
+  if (!near) near = ring_set(mesh, v, std::max(1, s.exclude_rings));
+  if (near->count(t[0]) || near->count(t[1]) || near->count(t[2])) return none;
+  // The region between them, seen from both sides, must be the same.
+  const FaceLabels fl = mesh.labels(FaceId(f));
+  const Vec3 nf = face_normal2(mesh, f);
+  const Label face_side = (p - q).dot(nf) > 0 ? fl.front : fl.back;
+  const Vec3 nv = normal_into(mesh, v, regs.first);
+  const Label vertex_side = (q - p).dot(nv) > 0 ? regs.first : regs.second;
+  if (face_side != vertex_side) return none;
+  const Label gap = face_side;
+  const Label mine = regs.first == gap ? regs.second : regs.first;
+  const Label theirs = fl.other(gap);
+  if (mine == theirs) return none;  // equal outer regions: a pinch, not a merge
+  return {gap, mine, theirs, f, d};
+}
+
 /// The nearest face of another sheet that faces film vertex v across a region, closer than
-/// `radius` (face < 0 if none): not within `exclude_rings` of v, and with the same region
-/// between them seen from both sides and different regions beyond.
+/// `radius` (face < 0 if none; see contact_with). Of equally near faces the lowest index wins.
 Contact nearest_contact(const FoamMesh& mesh, Index v, double radius, const MergeSettings& s, const FaceGrid& grid) {
   Contact best;
   best.distance = std::numeric_limits<double>::infinity();
@@ -145,42 +187,24 @@ Contact nearest_contact(const FoamMesh& mesh, Index v, double radius, const Merg
   if (!regs) return best;
   const Vec3& p = mesh.position(VertexId(v));
   const Vec3 r = Vec3::Constant(radius);
-  std::set<Index> near;  // within exclude_rings of v (v and its first ring included)
-  bool near_built = false;
-  // The tests are all filters: the cheap geometric ones come first, the neighbourhoods are
-  // gathered only for faces that pass them.
+  std::optional<std::set<Index>> near;
   for (Index f : grid.query(mesh, p - r, p + r)) {
-    const Tri& t = mesh.tri(FaceId(f));
-    if (t[0] == v || t[1] == v || t[2] == v) continue;
-    {
-      // Cheap rejection: farther than the radius from the face's plane.
-      const Vec3 n = face_normal2(mesh, f);
-      const double nn = n.norm();
-      if (nn > 0 && std::abs((p - mesh.position(VertexId(t[0]))).dot(n)) > radius * nn) continue;
-    }
-    Vec3 q = p;
-    const double d = point_triangle_distance(p, mesh.position(VertexId(t[0])), mesh.position(VertexId(t[1])),
-                                             mesh.position(VertexId(t[2])), &q);
-    if (d >= radius || d >= best.distance) continue;
-    if (!near_built) {
-      near = ring_set(mesh, v, std::max(1, s.exclude_rings));
-      near_built = true;
-    }
-    if (near.count(t[0]) || near.count(t[1]) || near.count(t[2])) continue;
-    // The region between them, seen from both sides, must be the same.
-    const FaceLabels fl = mesh.labels(FaceId(f));
-    const Vec3 nf = face_normal2(mesh, f);
-    const Label face_side = (p - q).dot(nf) > 0 ? fl.front : fl.back;
-    const Vec3 nv = normal_into(mesh, v, regs->first);
-    const Label vertex_side = (q - p).dot(nv) > 0 ? regs->first : regs->second;
-    if (face_side != vertex_side) continue;
-    const Label gap = face_side;
-    const Label mine = regs->first == gap ? regs->second : regs->first;
-    const Label theirs = fl.other(gap);
-    if (mine == theirs) continue;  // equal outer regions: a pinch, not a merge
-    best = {gap, mine, theirs, f, d};
+    const Contact c = contact_with(mesh, v, *regs, f, radius, best.distance, s, near);
+    if (c.face >= 0) best = c;
   }
   return best;
+}
+
+/// True if film vertex v has a contact closer than `radius` (nearest_contact would find one).
+bool has_contact(const FoamMesh& mesh, Index v, double radius, const MergeSettings& s, const FaceGrid& grid) {
+  const auto regs = sheet_regions(mesh, v);
+  if (!regs) return false;
+  const Vec3& p = mesh.position(VertexId(v));
+  const Vec3 r = Vec3::Constant(radius);
+  std::optional<std::set<Index>> near;
+  const double inf = std::numeric_limits<double>::infinity();
+  return grid.any_of(mesh, p - r, p + r,
+                     [&](Index f) { return contact_with(mesh, v, *regs, f, radius, inf, s, near).face >= 0; });
 }
 
 /// The face's winding in the orientation whose front is `front` (reversed if needed).
@@ -272,7 +296,7 @@ MergeReport merge_sheets(FoamMesh& mesh, const MergeSettings& s, const RewriteRu
     tbb::parallel_for(tbb::blocked_range<Index>(0, mesh.vertex_slots(), 512), [&](const tbb::blocked_range<Index>& r) {
       for (Index v = r.begin(); v < r.end() && !triggered.load(std::memory_order_relaxed); ++v) {
         if (!mesh.alive(VertexId(v)) || hops[v] < s.feature_rings) continue;
-        if (nearest_contact(mesh, v, s.merge_distance, s, *grid).face >= 0) triggered = true;
+        if (has_contact(mesh, v, s.merge_distance, s, *grid)) triggered = true;
       }
     });
     if (!triggered) break;

@@ -221,6 +221,9 @@ PinchReport pinch_necks(FoamMesh& mesh, const PinchSettings& s, const RewriteRul
       bool b_marked = false;
       for (const Index c : neighbors.of(b)) {
         if (c <= a || c == b || len(b, c) + len(a, b) >= s.cut_length || !usable(c)) continue;
+        // However the loop closes, the way back from c to a is at least as long as the segment
+        // (the margin covers rounding): past the cut length here, no waist through a-b-c exists.
+        if (len(a, b) + len(b, c) + (1.0 - 1e-12) * len(c, a) >= s.cut_length) continue;
         if (near_a[c] == a) {
           bool is_face = false;
           for (FaceId f : mesh.edge_faces(VertexId(a), VertexId(b))) {
