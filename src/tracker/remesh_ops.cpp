@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 #include <numbers>
+#include <span>
 
 #include "plateau/geometry.hpp"
 #include "plateau/mesh.hpp"
@@ -70,6 +71,23 @@ RewriteRules no_worse_than_faces_at(const FoamMesh& mesh, Index v, const Rewrite
   return r;
 }
 
+/// Area of the faces `r` adds minus the area of `removed` (the faces it removes), for a rewrite
+/// with one new vertex placed by its weights (or its position).
+double collapse_area_change(const FoamMesh& mesh, const Rewrite& r, std::span<const Index> removed) {
+  const Rewrite::NewVertex& m = r.new_vertices.front();
+  Vec3 x = Vec3::Zero();
+  if (m.position) {
+    x = *m.position;
+  } else {
+    for (const auto& [v, w] : m.weights) x += w * mesh.position(VertexId(v));
+  }
+  auto at = [&](Index v) { return v < 0 ? x : mesh.position(VertexId(v)); };
+  double change = 0;
+  for (const Rewrite::NewFace& f : r.add_faces) change += triangle_area(at(f.v[0]), at(f.v[1]), at(f.v[2]));
+  for (Index f : removed) change -= face_area(mesh, FaceId(f));
+  return change;
+}
+
 }  // namespace
 
 std::string apply_rewrite(FoamMesh& mesh, const Rewrite& r, const RewriteRules& rules, FaceGrid* grid) {
@@ -127,7 +145,7 @@ std::string split_edge(FoamMesh& mesh, Index a, Index b, const RewriteRules& rul
 }
 
 std::string collapse_edge(FoamMesh& mesh, Index a, Index b, const RewriteRules& rules, FaceGrid* grid,
-                          double t1_length, Index* t1_vertex) {
+                          double t1_length, Index* t1_vertex, double t1_keep_from) {
   if (t1_vertex) *t1_vertex = -1;
   const auto faces = mesh.edge_faces(VertexId(a), VertexId(b));
   if (faces.empty()) return "no such edge";
@@ -194,6 +212,16 @@ std::string collapse_edge(FoamMesh& mesh, Index a, Index b, const RewriteRules& 
     r.add_faces.push_back({t, mesh.labels(FaceId(f)), f});
   }
   r.remove_vertices = {a, b};
+  // Collapsing a Plateau border (three films) between two quad points is the first half of a T1,
+  // which the flow asks for only where the border is being squeezed out: if merging its ends
+  // raised the area, the border is short because its equilibrium length is short, and collapsing
+  // it would only have the pop rebuild it, over and over. Below half the T1 length it collapses
+  // whatever the area does: a border that short would hold the flow to tiny sub-steps. Edges of
+  // four or more films are never kept: Plateau's laws allow none.
+  const bool quad_border = faces.size() == 3 && ra == VertexRank::Quad && rb == VertexRank::Quad;
+  if (topological && quad_border && len >= t1_keep_from * t1_length && collapse_area_change(mesh, r, touched) > 0) {
+    return "the T1 collapse would raise the area";
+  }
   std::string why = check_rewrite(mesh, r, rules, grid);
   if (!why.empty()) return why;
   const RewriteResult res = commit_rewrite(mesh, r, grid);

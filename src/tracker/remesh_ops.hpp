@@ -30,10 +30,12 @@ std::string apply_rewrite(FoamMesh& mesh, const Rewrite& r, const RewriteRules& 
 /// midpoint). Refused between two constrained vertices, when the link condition fails, and, unless
 /// the edge is shorter than `t1_length` (a T1 collapse, absolute; 0 = never), between two junction
 /// vertices not on a common border, between two quad points, or when it would change the set of
-/// regions meeting at the kept vertex. `t1_vertex` (if given) is set to the merged vertex when the
-/// collapse went through only because the edge was below the T1 length, else to -1.
+/// regions meeting at the kept vertex. A T1 collapse of a Plateau border (three films) between two
+/// quad points that is at least `t1_keep_from` × `t1_length` long is refused if it would raise the
+/// area (1 or more: never). `t1_vertex` (if given) is set to the merged vertex when the collapse
+/// went through only because the edge was below the T1 length, else to -1.
 std::string collapse_edge(FoamMesh& mesh, Index a, Index b, const RewriteRules& rules, FaceGrid* grid,
-                          double t1_length = 0, Index* t1_vertex = nullptr);
+                          double t1_length = 0, Index* t1_vertex = nullptr, double t1_keep_from = 0.5);
 
 /// Flip a manifold edge whose two faces have the same labels, if that makes the pair Delaunay.
 std::string flip_edge(FoamMesh& mesh, Index a, Index b, const RewriteRules& rules, FaceGrid* grid);

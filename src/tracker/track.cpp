@@ -206,6 +206,12 @@ TrackerReport track(FoamMesh& mesh, const TrackerSettings& s) {
   const bool topology_t1 = s.topology_changes && s.t1;
   const double t1_length = topology_t1 ? s.t1_collapse : 0.0;
   std::vector<Index> t1_merged;  // vertices the T1 collapses made
+  // Short quad-point borders whose collapse would raise the area are kept (see collapse_edge) only
+  // where borders are refined: beside an unrefined border the faces are a full L across, so the
+  // area a collapse changes is mostly theirs and says little about the border (in the 5 x 5 x 5
+  // lattice, keeping them from the start gave edges of four films and triple RMS 2.6-2.8 deg at
+  // steps 175 and 200, against 1.75-1.87 deg and none this way).
+  const double keep_from = s.junction_edge_ratio < 1.0 ? 0.5 : 1.0;
   {
     const std::vector<double> size = sizing_field(mesh, s);
     const EdgeList edges = build_edges(mesh);
@@ -222,7 +228,7 @@ TrackerReport track(FoamMesh& mesh, const TrackerSettings& s) {
       const double len = edge_len(mesh, c.a, c.b);
       if (len >= s.min_edge_ratio * target) continue;
       Index merged = -1;
-      const std::string why = collapse_edge(mesh, c.a, c.b, local(target), &grid, t1_length, &merged);
+      const std::string why = collapse_edge(mesh, c.a, c.b, local(target), &grid, t1_length, &merged, keep_from);
       // An edge far below the target that cannot collapse (typically the link condition: its ends
       // share a third neighbour) would otherwise stay and, with ordinary forces on its ends, ask
       // the flow for thousands of sub-steps: its film end is moved away instead.

@@ -218,6 +218,39 @@ TEST(T1, ShortBorderCollapsedThenPoppedGivesThePerpendicularBorder) {
   EXPECT_LT(total_area(m), area);
 }
 
+TEST(T1, CollapseThatWouldRebuildThePoppedPointIsRefused) {
+  // Right after the pops of the stretched four-cell edge, each new 2|3 border is where the pop
+  // lowered the area. At the top and bottom faces the copies are quad points (air meets the
+  // cells there): merging them again below the T1 length would raise the area, so that T1
+  // collapse is refused and the mesh is left as it was.
+  FoamMesh m = cells(2, 2, 1, 3);
+  stretch_diagonal(m, 1.25, 0.8);
+  const double p = 0.2 / 3.0;
+  std::vector<double> bound;
+  std::vector<PopInfo> pops;
+  pop_until_quiet(m, popping(p), bound, &pops);
+  ASSERT_EQ(pops.size(), 4u);
+  std::vector<PopInfo> quad;
+  for (const PopInfo& i : pops) {
+    if (vertex_regions(m, VertexId(i.copy_s)).size() == 4 && vertex_regions(m, VertexId(i.copy_t)).size() == 4) quad.push_back(i);
+  }
+  ASSERT_EQ(quad.size(), 2u);
+  FaceGrid grid(m, 1.0);
+  const double area = total_area(m);
+  for (const PopInfo& i : quad) {
+    ASSERT_LT((m.position(VertexId(i.copy_s)) - m.position(VertexId(i.copy_t))).norm(), 1.01 * p);
+    EXPECT_EQ(collapse_edge(m, i.copy_s, i.copy_t, RewriteRules{}, &grid, 1.5 * p), "the T1 collapse would raise the area");
+  }
+  EXPECT_EQ(total_area(m), area);
+  // With the rule off (kept from 1 × the T1 length: never) the same collapse goes through and
+  // raises the area; so does one shorter than the length the rule starts from.
+  ASSERT_EQ(collapse_edge(m, quad[0].copy_s, quad[0].copy_t, RewriteRules{}, &grid, 1.5 * p, nullptr, 1.0), "");
+  ASSERT_NO_THROW(m.validate(kFull));
+  EXPECT_GT(total_area(m), area);
+  ASSERT_EQ(collapse_edge(m, quad[1].copy_s, quad[1].copy_t, RewriteRules{}, &grid, 1.5 * p, nullptr, 0.7), "");
+  ASSERT_NO_THROW(m.validate(kFull));
+}
+
 TEST(T1, StableQuadPointIsNotPopped) {
   // A tetrahedron cut into four cells at its centre: the centre is a quad point where the four
   // cells are pairwise adjacent (six inner films), each corner a border point of three cells.
