@@ -217,34 +217,39 @@ PinchReport pinch_necks(FoamMesh& mesh, const PinchSettings& s, const RewriteRul
     for (const Index w : neighbors.of(a)) near_a[w] = a;
     std::vector<Loop> loops;
     for (const Index b : neighbors.of(a)) {
-      if (b <= a || len(a, b) >= s.cut_length || !usable(b)) continue;
+      if (b <= a || !usable(b)) continue;
+      const double ab = len(a, b);
+      if (ab >= s.cut_length) continue;
       bool b_marked = false;
       for (const Index c : neighbors.of(b)) {
-        if (c <= a || c == b || len(b, c) + len(a, b) >= s.cut_length || !usable(c)) continue;
+        if (c <= a || c == b || !usable(c)) continue;
+        const double bc = len(b, c);
+        if (bc + ab >= s.cut_length) continue;
         // However the loop closes, the way back from c to a is at least as long as the segment
         // (the margin covers rounding): past the cut length here, no waist through a-b-c exists.
-        if (len(a, b) + len(b, c) + (1.0 - 1e-12) * len(c, a) >= s.cut_length) continue;
+        const double ca = len(c, a);
+        if (ab + bc + (1.0 - 1e-12) * ca >= s.cut_length) continue;
         if (near_a[c] == a) {
           bool is_face = false;
           for (FaceId f : mesh.edge_faces(VertexId(a), VertexId(b))) {
             const Tri& t = mesh.tri(f);
             is_face = is_face || t[0] == c || t[1] == c || t[2] == c;
           }
-          if (!is_face && b < c && len(a, b) + len(b, c) + len(c, a) < s.cut_length) loops.push_back({a, b, c});
+          if (!is_face && b < c && ab + bc + ca < s.cut_length) loops.push_back({a, b, c});
           continue;
         }
         for (const Index d : neighbors.of(c)) {
-          if (d <= a || d == b || b > d) continue;
+          if (d <= a || d == b || b > d || near_a[d] != a) continue;
           // The perimeter's partial sums only grow (rounding is monotone): past the cut length
           // after three edges, the fourth cannot bring it back.
-          if (len(a, b) + len(b, c) + len(c, d) >= s.cut_length) continue;
-          if (near_a[d] != a) continue;
+          const double cd = len(c, d);
+          if (ab + bc + cd >= s.cut_length) continue;
           if (!b_marked) {
             for (const Index w : neighbors.of(b)) near_b[w] = b;
             b_marked = true;
           }
           if (near_b[d] == b || !usable(d)) continue;
-          if (len(a, b) + len(b, c) + len(c, d) + len(d, a) < s.cut_length) loops.push_back({a, b, c, d});
+          if (ab + bc + cd + len(d, a) < s.cut_length) loops.push_back({a, b, c, d});
         }
       }
     }
