@@ -274,11 +274,21 @@ void register_render_command(CLI::App& app) {
 void register_plot_command(CLI::App& app) {
   auto dir = std::make_shared<std::string>();
   auto out = std::make_shared<std::string>();
+  auto scaling = std::make_shared<std::string>();
   CLI::App* cmd = app.add_subcommand(
-      "plot", "Plot area, volume drift, Plateau angle errors and kinetic energy of a run");
-  cmd->add_option("dir", *dir, "run directory holding stats.csv (and summary.json)")->required();
-  cmd->add_option("--out,-o", *out, "output directory for the plots (default: DIR/plots)");
-  cmd->callback([dir, out] {
+      "plot", "Plot area, volume drift, Plateau angle errors and kinetic energy of a run, or the scaling benchmark");
+  cmd->add_option("dir", *dir, "run directory holding stats.csv (and summary.json)");
+  cmd->add_option("--scaling", *scaling,
+                  "plot time per step against vertices and regions from `plateau bench --scaling --json` output");
+  cmd->add_option("--out,-o", *out, "output directory for the plots (default: DIR/plots, or beside the --scaling file)");
+  cmd->callback([dir, out, scaling] {
+    if (dir->empty() == scaling->empty()) {
+      throw InputError("plot: give a run directory or --scaling FILE (one of the two)");
+    }
+    if (!scaling->empty()) {
+      for (const auto& f : write_scaling_plots(*scaling, *out)) std::printf("wrote %s\n", f.string().c_str());
+      return;
+    }
     if (!fs::is_directory(*dir)) throw InputError(*dir + ": not a directory");
     const auto files = write_plots(*dir, *out);
     for (const auto& f : files) std::printf("wrote %s\n", f.string().c_str());

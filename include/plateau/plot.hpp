@@ -1,4 +1,5 @@
-// Plots of a run's statistics (DIR/stats.csv, DIR/summary.json) drawn with gnuplot.
+// Plots of a run's statistics (DIR/stats.csv, DIR/summary.json) and of the scaling benchmark
+// drawn with gnuplot.
 #pragma once
 
 #include <cstddef>
@@ -53,5 +54,39 @@ std::string gnuplot_script(const StatsTable& table, std::optional<double> analyt
 /// malformed stats.csv or summary.json and IoError if gnuplot is not on PATH or fails.
 std::vector<std::filesystem::path> write_plots(const std::filesystem::path& run_dir,
                                                const std::filesystem::path& out_dir = {});
+
+/// One measured size of a `plateau bench --scaling` series: its size (vertices for the bubble,
+/// cells for the lattice) and median milliseconds per step, whole and by part.
+struct ScalingSample {
+  double size = 0;
+  double per_step = 0;
+  double area_gradient = 0;
+  double volume_correction = 0;
+  double tracker = 0;
+  double other = 0;
+};
+
+struct ScalingData {
+  std::vector<ScalingSample> bubble;
+  std::vector<ScalingSample> lattice;
+};
+
+/// Reads the output of `plateau bench --scaling --json`; sizes that failed (an "error" key) are
+/// left out. Throws InputError `<file>: <where>: <problem>` (e.g. `lattice[1].timing_ms.tracker:
+/// expected a number`) for a missing or malformed file, or one with nothing to plot.
+ScalingData read_scaling_json(const std::filesystem::path& file);
+
+/// The gnuplot script (data inline) drawing, on log-log axes with a dashed linear reference
+/// through the first point, milliseconds per step and its parts against vertices
+/// (scaling_vertices.{png,svg}, bubble series) and against cells (scaling_regions.{png,svg},
+/// lattice series) into `out_dir`; a plot is left out when its series is empty.
+std::string scaling_gnuplot_script(const ScalingData& data, const std::filesystem::path& out_dir,
+                                   std::string_view png_terminal);
+
+/// Reads `json_file`, writes scaling.gp and the plots into `out_dir` (created if needed; default
+/// the directory of `json_file`) and runs gnuplot. Returns the plot files written. Throws as
+/// read_scaling_json and write_plots do.
+std::vector<std::filesystem::path> write_scaling_plots(const std::filesystem::path& json_file,
+                                                       const std::filesystem::path& out_dir = {});
 
 }  // namespace plateau

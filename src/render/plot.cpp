@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 #include <set>
 #include <sstream>
+#include <tuple>
 
 #include "plateau/atomic_file.hpp"
 #include "plateau/error.hpp"
@@ -70,6 +71,61 @@ bool all_positive(const StatsTable& t, std::size_t col) {
     any = true;
   }
   return any;
+}
+
+
+/// gnuplot on PATH and the PNG terminal it has ("pngcairo", else "png").
+struct Gnuplot {
+  std::string path;
+  std::string png_terminal;
+};
+
+Gnuplot find_gnuplot() {
+  const auto gnuplot = render_detail::find_executable("gnuplot");
+  if (!gnuplot) {
+    throw IoError(
+        "gnuplot was not found on PATH: install it (e.g. `apt install gnuplot-nox`) to plot");
+  }
+  const bool cairo = render_detail::run_process({gnuplot->string(), "-e", "set terminal pngcairo"},
+                                                nullptr, true) == 0;
+  return {gnuplot->string(), cairo ? "pngcairo" : "png"};
+}
+
+/// `dir` made absolute and created if needed.
+fs::path plot_directory(const fs::path& dir) {
+  const fs::path out = fs::absolute(dir);
+  std::error_code ec;
+  fs::create_directories(out, ec);
+  if (ec) throw IoError(out.string() + ": cannot create the directory: " + ec.message());
+  return out;
+}
+
+/// Runs `script` and returns the PNG and SVG of every stem, checking that gnuplot wrote them.
+std::vector<fs::path> run_gnuplot(const Gnuplot& gnuplot, const fs::path& script, const fs::path& out_dir,
+                                  const std::vector<std::string>& stems) {
+  const int rc = render_detail::run_process({gnuplot.path, script.string()});
+  if (rc != 0) {
+    throw IoError(script.string() + ": gnuplot failed (exit status " + std::to_string(rc) + ")");
+  }
+  std::vector<fs::path> files;
+  for (const std::string& stem : stems) {
+    for (const char* ext : {".png", ".svg"}) {
+      const fs::path f = out_dir / (stem + ext);
+      if (!fs::exists(f)) throw IoError(f.string() + ": gnuplot did not write the plot");
+      files.push_back(f);
+    }
+  }
+  return files;
+}
+
+/// The PNG and SVG terminals of every plot, 960 × 640.
+struct Terminal {
+  std::string setting;
+  std::string ext;
+};
+std::vector<Terminal> terminals(std::string_view png_terminal) {
+  return {{std::string(png_terminal) + " size 960,640" + (png_terminal == "pngcairo" ? " font ',11'" : ""), ".png"},
+          {"svg size 960,640 dynamic", ".svg"}};
 }
 
 }  // namespace
@@ -148,15 +204,7 @@ std::string gnuplot_script(const StatsTable& table, std::optional<double> analyt
   s << "set datafile missing 'NaN'\nset grid\nset key noenhanced\nset xlabel 'time'\n";
   // A little room above and below the curves, so that a reference line at an extreme shows.
   s << "set offsets 0, 0, graph 0.05, graph 0.05\n";
-  struct Terminal {
-    std::string setting;
-    std::string ext;
-  };
-  const Terminal terminals[] = {{std::string(png_terminal) + " size 960,640" +
-                                     (png_terminal == "pngcairo" ? " font ',11'" : ""),
-                                 ".png"},
-                                {"svg size 960,640 dynamic", ".svg"}};
-  for (const Terminal& term : terminals) {
+  for (const Terminal& term : terminals(png_terminal)) {
     const auto output = [&](const std::string& stem) {
       s << "set terminal " << term.setting << "\nset output "
         << quoted((out_dir / (stem + term.ext)).string()) << "\n";
@@ -226,17 +274,8 @@ std::vector<fs::path> write_plots(const fs::path& run_dir, const fs::path& out_d
       }
     }
   }
-  const auto gnuplot = render_detail::find_executable("gnuplot");
-  if (!gnuplot) {
-    throw IoError(
-        "gnuplot was not found on PATH: install it (e.g. `apt install gnuplot-nox`) to plot");
-  }
-  const bool cairo = render_detail::run_process({gnuplot->string(), "-e", "set terminal pngcairo"},
-                                                nullptr, true) == 0;
-  const fs::path out_dir = fs::absolute(out_dir_arg.empty() ? run_dir / "plots" : out_dir_arg);
-  std::error_code ec;
-  fs::create_directories(out_dir, ec);
-  if (ec) throw IoError(out_dir.string() + ": cannot create the directory: " + ec.message());
+  const Gnuplot gnuplot = find_gnuplot();
+  const fs::path out_dir = plot_directory(out_dir_arg.empty() ? run_dir / "plots" : out_dir_arg);
 
   std::string data;
   for (const auto& row : table.rows) {
@@ -249,22 +288,115 @@ std::vector<fs::path> write_plots(const fs::path& run_dir, const fs::path& out_d
   const fs::path data_file = out_dir / "stats.dat";
   const fs::path script_file = out_dir / "plots.gp";
   write_file_atomic(data_file, data);
-  write_file_atomic(
-      script_file, gnuplot_script(table, analytic, data_file, out_dir, cairo ? "pngcairo" : "png"));
-  const int rc = render_detail::run_process({gnuplot->string(), script_file.string()});
-  if (rc != 0) {
-    throw IoError(script_file.string() + ": gnuplot failed (exit status " + std::to_string(rc) +
-                  ")");
+  write_file_atomic(script_file, gnuplot_script(table, analytic, data_file, out_dir, gnuplot.png_terminal));
+  return run_gnuplot(gnuplot, script_file, out_dir, {"area", "volume_drift", "plateau_angles", "kinetic_energy"});
+}
+
+ScalingData read_scaling_json(const fs::path& file) {
+  std::ifstream in(file);
+  if (!in) throw InputError(file.string() + ": cannot open the scaling results");
+  nlohmann::json j;
+  try {
+    j = nlohmann::json::parse(in);
+  } catch (const nlohmann::json::parse_error& e) {
+    throw InputError(file.string() + ": not valid JSON: " + e.what());
   }
-  std::vector<fs::path> files;
-  for (const char* stem : {"area", "volume_drift", "plateau_angles", "kinetic_energy"}) {
-    for (const char* ext : {".png", ".svg"}) {
-      const fs::path f = out_dir / (std::string(stem) + ext);
-      if (!fs::exists(f)) throw IoError(f.string() + ": gnuplot did not write the plot");
-      files.push_back(f);
+  const std::string name = file.string();
+  if (!j.is_object()) throw InputError(name + ": expected the object `plateau bench --scaling --json` prints");
+  ScalingData out;
+  for (const auto& [key, x_key, series] : {std::tuple{"bubble", "vertices", &out.bubble},
+                                           std::tuple{"lattice", "cells", &out.lattice}}) {
+    if (!j.contains(key)) continue;
+    if (!j[key].is_array()) throw InputError(name + ": " + key + ": expected a list of measured sizes");
+    for (std::size_t i = 0; i < j[key].size(); ++i) {
+      const nlohmann::json& p = j[key][i];
+      const std::string where = name + ": " + key + "[" + std::to_string(i) + "]";
+      if (!p.is_object()) throw InputError(where + ": expected an object");
+      if (p.contains("error")) continue;  // a size that failed: nothing to plot
+      const auto number = [&](const nlohmann::json& o, const char* field, const std::string& at) {
+        if (!o.contains(field) || !o[field].is_number()) throw InputError(at + "." + field + ": expected a number");
+        return o[field].get<double>();
+      };
+      if (!p.contains("timing_ms") || !p["timing_ms"].is_object()) {
+        throw InputError(where + ".timing_ms: expected an object");
+      }
+      const nlohmann::json& t = p["timing_ms"];
+      const std::string at = where + ".timing_ms";
+      ScalingSample s;
+      s.size = number(p, x_key, where);
+      s.per_step = number(t, "per_step", at);
+      s.area_gradient = number(t, "area_gradient", at);
+      s.volume_correction = number(t, "volume_correction", at);
+      s.tracker = number(t, "tracker", at);
+      s.other = number(t, "other", at);
+      series->push_back(s);
     }
   }
-  return files;
+  if (out.bubble.empty() && out.lattice.empty()) throw InputError(name + ": no measured size to plot");
+  return out;
+}
+
+std::string scaling_gnuplot_script(const ScalingData& data, const fs::path& out_dir, std::string_view png_terminal) {
+  std::ostringstream s;
+  s << "# Time per step against size; run with: gnuplot scaling.gp\n";
+  s << "set grid\nset key top left noenhanced\nset logscale xy\nset format y '%g'\n";
+  // A series' points inline, one line per size: size and the five timings.
+  const auto block = [&](const std::vector<ScalingSample>& series) {
+    std::string b;
+    for (const ScalingSample& p : series) {
+      for (double v : {p.size, p.per_step, p.area_gradient, p.volume_correction, p.tracker, p.other}) {
+        b += format_number(v) + ' ';
+      }
+      b += '\n';
+    }
+    return b + "e\n";
+  };
+  // The linear reference goes through the series' first point.
+  const auto linear = [](const std::vector<ScalingSample>& series) {
+    return format_number(series.front().per_step / series.front().size) + " * x";
+  };
+  for (const Terminal& term : terminals(png_terminal)) {
+    const auto output = [&](const std::string& stem) {
+      s << "set terminal " << term.setting << "\nset output " << quoted((out_dir / (stem + term.ext)).string()) << "\n";
+    };
+    if (!data.bubble.empty()) {
+      output("scaling_vertices");
+      s << "set title 'One bubble: time per step against vertices' noenhanced\n"
+           "set xlabel 'vertices'\nset ylabel 'milliseconds per step'\n";
+      s << "plot '-' using 1:2 with linespoints lw 2 pt 7 title 'per step', "
+           "'-' using 1:3 with linespoints lw 1 pt 5 title 'area gradient', "
+           "'-' using 1:4 with linespoints lw 1 pt 5 title 'volume correction', "
+           "'-' using 1:5 with linespoints lw 1 pt 5 title 'tracker', "
+           "'-' using 1:6 with linespoints lw 1 pt 5 title 'other', "
+        << linear(data.bubble) << " with lines dt 2 lc rgb 'black' title 'linear'\n";
+      for (int k = 0; k < 5; ++k) s << block(data.bubble);
+    }
+    if (!data.lattice.empty()) {
+      output("scaling_regions");
+      s << "set title 'Lattice of cubic cells: time per step against regions' noenhanced\n"
+           "set xlabel 'cells (closed regions)'\nset ylabel 'milliseconds per step'\n";
+      s << "plot '-' using 1:2 with linespoints lw 2 pt 7 title 'per step', "
+           "'-' using 1:4 with linespoints lw 1 pt 5 title 'volume correction', "
+           "'-' using 1:5 with linespoints lw 1 pt 5 title 'tracker', "
+           "'-' using 1:6 with linespoints lw 1 pt 5 title 'other', "
+        << linear(data.lattice) << " with lines dt 2 lc rgb 'black' title 'linear'\n";
+      for (int k = 0; k < 4; ++k) s << block(data.lattice);
+    }
+  }
+  s << "unset output\n";
+  return s.str();
+}
+
+std::vector<fs::path> write_scaling_plots(const fs::path& json_file, const fs::path& out_dir_arg) {
+  const ScalingData data = read_scaling_json(json_file);
+  const Gnuplot gnuplot = find_gnuplot();
+  const fs::path out_dir = plot_directory(out_dir_arg.empty() ? fs::absolute(json_file).parent_path() : out_dir_arg);
+  const fs::path script_file = out_dir / "scaling.gp";
+  write_file_atomic(script_file, scaling_gnuplot_script(data, out_dir, gnuplot.png_terminal));
+  std::vector<std::string> stems;
+  if (!data.bubble.empty()) stems.push_back("scaling_vertices");
+  if (!data.lattice.empty()) stems.push_back("scaling_regions");
+  return run_gnuplot(gnuplot, script_file, out_dir, stems);
 }
 
 }  // namespace plateau

@@ -107,5 +107,23 @@ TEST_F(CliRenderTest, PlotReportsTheBadLine) {
       << r.output;
 }
 
+TEST_F(CliRenderTest, PlotsTheScalingBenchmark) {
+  // The --json output of a small scaling run, plotted against vertices and against regions.
+  const fs::path json = dir_ / "scaling.json";
+  const std::string bench = std::string("'") + PLATEAU_CLI_PATH +
+                            "' bench --scaling --max-vertices 1100 --max-cells 8 --warmup 0 --steps 1 --threads 1 "
+                            "--json > '" + json.string() + "' 2> '" + (dir_ / "bench.txt").string() + "'";
+  ASSERT_EQ(std::system(bench.c_str()), 0);
+  Result r;
+  r = run_cli("plot --scaling '" + json.string() + "' --out '" + (dir_ / "plots").string() + "'", dir_ / "log.txt");
+  EXPECT_EQ(r.code, 0) << r.output;
+  for (const char* f : {"scaling_vertices.png", "scaling_vertices.svg", "scaling_regions.png", "scaling_regions.svg"}) {
+    EXPECT_TRUE(fs::exists(dir_ / "plots" / f)) << f << "\n" << r.output;
+  }
+  // A run directory and --scaling together, or neither, is a usage error.
+  EXPECT_EQ(run_cli("plot", dir_ / "log.txt").code, 2);
+  EXPECT_EQ(run_cli("plot '" + dir_.string() + "' --scaling '" + json.string() + "'", dir_ / "log.txt").code, 2);
+}
+
 }  // namespace
 }  // namespace plateau
