@@ -33,22 +33,18 @@ class PlotTest : public ::testing::Test {
   void write(const std::string& name, const std::string& text) {
     std::ofstream(dir_ / name) << text;
   }
-  std::string error_reading() {
+  /// The InputError message of reading `file` with `read` (read_stats_csv or read_scaling_json).
+  template <class Read>
+  std::string error_of(Read read, const char* file) {
     try {
-      read_stats_csv(dir_ / "stats.csv");
+      read(dir_ / file);
     } catch (const InputError& e) {
       return e.what();
     }
     return "(no error)";
   }
-  std::string error_reading_scaling() {
-    try {
-      read_scaling_json(dir_ / "scaling.json");
-    } catch (const InputError& e) {
-      return e.what();
-    }
-    return "(no error)";
-  }
+  std::string error_reading() { return error_of(read_stats_csv, "stats.csv"); }
+  std::string error_reading_scaling() { return error_of(read_scaling_json, "scaling.json"); }
   fs::path dir_;
 };
 
@@ -172,12 +168,7 @@ TEST_F(PlotTest, MalformedScalingResultsNameThePlace) {
   const std::string file = (dir_ / "scaling.json").string();
   const auto error = [&](const std::string& text) {
     write("scaling.json", text);
-    try {
-      read_scaling_json(dir_ / "scaling.json");
-    } catch (const InputError& e) {
-      return std::string(e.what());
-    }
-    return std::string("(no error)");
+    return error_reading_scaling();
   };
   EXPECT_EQ(error(R"({"bubble": [{"vertices": 5, "timing_ms": {"per_step": 1, "area_gradient": 0,
     "volume_correction": 0, "tracker": "slow", "other": 0}}]})"),

@@ -94,6 +94,18 @@ int pop_until_quiet(FoamMesh& m, const PopOptions& opt, std::vector<double>& bou
   return total;
 }
 
+/// Pull-apart distance of the pops of popped_stretched_edge(): 0.2 L.
+constexpr double kStretchedPull = 0.2 / 3.0;
+
+/// The four-cell edge of cells(2, 2, 1, 3), stretched by 1.25 along (1, 1) and 0.8 along (1, -1),
+/// popped until quiet with kStretchedPull (bounds and pops as pop_until_quiet gives them).
+FoamMesh popped_stretched_edge(std::vector<double>& bound, std::vector<PopInfo>& pops) {
+  FoamMesh m = cells(2, 2, 1, 3);
+  stretch_diagonal(m, 1.25, 0.8);
+  pop_until_quiet(m, popping(kStretchedPull), bound, &pops);
+  return m;
+}
+
 void expect_volume_change_within(const FoamMesh& m, const std::vector<double>& before,
                                  const std::vector<double>& bound) {
   const auto after = region_volumes(m);
@@ -179,12 +191,10 @@ TEST(T1, LatticeCornerOfEightCellsIsResolved) {
 TEST(T1, ShortBorderCollapsedThenPoppedGivesThePerpendicularBorder) {
   // Stretched along (1, 1), cells 1 and 4 have the narrow corners at the axis: popping pulls them
   // apart and a short 2|3 film forms between them.
-  FoamMesh m = cells(2, 2, 1, 3);
-  stretch_diagonal(m, 1.25, 0.8);
-  const double p = 0.2 / 3.0;
+  const double p = kStretchedPull;
   std::vector<double> bound;
   std::vector<PopInfo> pops;
-  pop_until_quiet(m, popping(p), bound, &pops);
+  FoamMesh m = popped_stretched_edge(bound, pops);
   ASSERT_EQ(pops.size(), 4u);
   for (const PopInfo& i : pops) EXPECT_TRUE((i.s == 1 && i.t == 4) || (i.s == 4 && i.t == 1));
   ASSERT_TRUE(share_a_face(m, 2, 3));
@@ -223,12 +233,10 @@ TEST(T1, CollapseThatWouldRebuildThePoppedPointIsRefused) {
   // lowered the area. At the top and bottom faces the copies are quad points (air meets the
   // cells there): merging them again below the T1 length would raise the area, so that T1
   // collapse is refused and the mesh is left as it was.
-  FoamMesh m = cells(2, 2, 1, 3);
-  stretch_diagonal(m, 1.25, 0.8);
-  const double p = 0.2 / 3.0;
+  const double p = kStretchedPull;
   std::vector<double> bound;
   std::vector<PopInfo> pops;
-  pop_until_quiet(m, popping(p), bound, &pops);
+  FoamMesh m = popped_stretched_edge(bound, pops);
   ASSERT_EQ(pops.size(), 4u);
   std::vector<PopInfo> quad;
   for (const PopInfo& i : pops) {
