@@ -9,6 +9,8 @@
 #include <string_view>
 #include <vector>
 
+#include "plateau/run.hpp"
+
 namespace plateau {
 
 /// The numeric table of a stats.csv file.
@@ -59,11 +61,7 @@ std::vector<std::filesystem::path> write_plots(const std::filesystem::path& run_
 /// cells for the lattice) and median milliseconds per step, whole and by part.
 struct ScalingSample {
   double size = 0;
-  double per_step = 0;
-  double area_gradient = 0;
-  double volume_correction = 0;
-  double tracker = 0;
-  double other = 0;
+  RunTimings timing_ms;
 };
 
 struct ScalingData {

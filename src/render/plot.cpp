@@ -91,6 +91,17 @@ Gnuplot find_gnuplot() {
   return {gnuplot->string(), cairo ? "pngcairo" : "png"};
 }
 
+/// The JSON document in `file` (`what` names it in the error when it cannot be opened).
+nlohmann::json read_json_file(const fs::path& file, const std::string& what) {
+  std::ifstream in(file);
+  if (!in) throw InputError(file.string() + ": cannot open " + what);
+  try {
+    return nlohmann::json::parse(in);
+  } catch (const nlohmann::json::parse_error& e) {
+    throw InputError(file.string() + ": not valid JSON: " + e.what());
+  }
+}
+
 /// `dir` made absolute and created if needed.
 fs::path plot_directory(const fs::path& dir) {
   const fs::path out = fs::absolute(dir);
@@ -256,13 +267,7 @@ std::vector<fs::path> write_plots(const fs::path& run_dir, const fs::path& out_d
   std::optional<double> analytic;
   const fs::path summary = run_dir / "summary.json";
   if (fs::exists(summary)) {
-    std::ifstream in(summary);
-    nlohmann::json j;
-    try {
-      j = nlohmann::json::parse(in);
-    } catch (const nlohmann::json::parse_error& e) {
-      throw InputError(summary.string() + ": not valid JSON: " + e.what());
-    }
+    const nlohmann::json j = read_json_file(summary, "the run summary");
     if (j.is_object() && j.contains("analytic")) {
       const auto& a = j["analytic"];
       if (!a.is_object()) throw InputError(summary.string() + ": analytic: expected an object");
@@ -293,14 +298,7 @@ std::vector<fs::path> write_plots(const fs::path& run_dir, const fs::path& out_d
 }
 
 ScalingData read_scaling_json(const fs::path& file) {
-  std::ifstream in(file);
-  if (!in) throw InputError(file.string() + ": cannot open the scaling results");
-  nlohmann::json j;
-  try {
-    j = nlohmann::json::parse(in);
-  } catch (const nlohmann::json::parse_error& e) {
-    throw InputError(file.string() + ": not valid JSON: " + e.what());
-  }
+  const nlohmann::json j = read_json_file(file, "the scaling results");
   const std::string name = file.string();
   if (!j.is_object()) throw InputError(name + ": expected the object `plateau bench --scaling --json` prints");
   ScalingData out;
@@ -324,11 +322,11 @@ ScalingData read_scaling_json(const fs::path& file) {
       const std::string at = where + ".timing_ms";
       ScalingSample s;
       s.size = number(p, x_key, where);
-      s.per_step = number(t, "per_step", at);
-      s.area_gradient = number(t, "area_gradient", at);
-      s.volume_correction = number(t, "volume_correction", at);
-      s.tracker = number(t, "tracker", at);
-      s.other = number(t, "other", at);
+      s.timing_ms.per_step = number(t, "per_step", at);
+      s.timing_ms.area_gradient = number(t, "area_gradient", at);
+      s.timing_ms.volume_correction = number(t, "volume_correction", at);
+      s.timing_ms.tracker = number(t, "tracker", at);
+      s.timing_ms.other = number(t, "other", at);
       series->push_back(s);
     }
   }
@@ -344,7 +342,8 @@ std::string scaling_gnuplot_script(const ScalingData& data, const fs::path& out_
   const auto block = [&](const std::vector<ScalingSample>& series) {
     std::string b;
     for (const ScalingSample& p : series) {
-      for (double v : {p.size, p.per_step, p.area_gradient, p.volume_correction, p.tracker, p.other}) {
+      const RunTimings& t = p.timing_ms;
+      for (double v : {p.size, t.per_step, t.area_gradient, t.volume_correction, t.tracker, t.other}) {
         b += format_number(v) + ' ';
       }
       b += '\n';
@@ -353,7 +352,7 @@ std::string scaling_gnuplot_script(const ScalingData& data, const fs::path& out_
   };
   // The linear reference goes through the series' first point.
   const auto linear = [](const std::vector<ScalingSample>& series) {
-    return format_number(series.front().per_step / series.front().size) + " * x";
+    return format_number(series.front().timing_ms.per_step / series.front().size) + " * x";
   };
   for (const Terminal& term : terminals(png_terminal)) {
     const auto output = [&](const std::string& stem) {

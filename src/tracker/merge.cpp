@@ -153,12 +153,10 @@ Contact contact_with(const FoamMesh& mesh, Index v, const std::pair<Label, Label
   for (int k = 0; k < 3; ++k) {
     if (std::min({p0[k], p1[k], p2[k]}) > p[k] + radius || std::max({p0[k], p1[k], p2[k]}) < p[k] - radius) return none;
   }
-  {
-    // Cheap rejection: farther than the radius from the face's plane.
-    const Vec3 n = face_normal2(mesh, f);
-    const double nn = n.norm();
-    if (nn > 0 && std::abs((p - p0).dot(n)) > radius * nn) return none;
-  }
+  // Cheap rejection: farther than the radius from the face's plane.
+  const Vec3 nf = face_normal2(mesh, f);
+  const double nn = nf.norm();
+  if (nn > 0 && std::abs((p - p0).dot(nf)) > radius * nn) return none;
   Vec3 q = p;
   const double d = point_triangle_distance(p, p0, p1, p2, &q);
   if (d >= radius || d >= best) return none;
@@ -166,7 +164,6 @@ Contact contact_with(const FoamMesh& mesh, Index v, const std::pair<Label, Label
   if (near->count(t[0]) || near->count(t[1]) || near->count(t[2])) return none;
   // The region between them, seen from both sides, must be the same.
   const FaceLabels fl = mesh.labels(FaceId(f));
-  const Vec3 nf = face_normal2(mesh, f);
   const Label face_side = (p - q).dot(nf) > 0 ? fl.front : fl.back;
   const Vec3 nv = normal_into(mesh, v, regs.first);
   const Label vertex_side = (q - p).dot(nv) > 0 ? regs.first : regs.second;

@@ -158,10 +158,10 @@ TEST_F(PlotTest, ReadsScalingResults) {
   ASSERT_EQ(d.bubble.size(), 2u);
   ASSERT_EQ(d.lattice.size(), 1u);  // the failed size is left out
   EXPECT_EQ(d.bubble[1].size, 10088);
-  EXPECT_EQ(d.bubble[1].per_step, 56.5);
-  EXPECT_EQ(d.bubble[1].tracker, 28.0);
+  EXPECT_EQ(d.bubble[1].timing_ms.per_step, 56.5);
+  EXPECT_EQ(d.bubble[1].timing_ms.tracker, 28.0);
   EXPECT_EQ(d.lattice[0].size, 8);  // cells, not the cells per side
-  EXPECT_EQ(d.lattice[0].volume_correction, 0.8);
+  EXPECT_EQ(d.lattice[0].timing_ms.volume_correction, 0.8);
 }
 
 TEST_F(PlotTest, MalformedScalingResultsNameThePlace) {
