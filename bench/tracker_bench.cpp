@@ -1,10 +1,11 @@
-// The tracker: track() as a whole, and each of its passes alone (track() with the other passes
+// The tracker: track() as a whole, its clearance grid, and each of its passes alone (track() with the other passes
 // switched off and a target length that gives the pass work to do).
 #include <benchmark/benchmark.h>
 
 #include "bench_meshes.hpp"
 #include "plateau/mesh.hpp"
 #include "plateau/tracker.hpp"
+#include "tracker/face_grid.hpp"
 
 namespace plateau::bench {
 namespace {
@@ -67,7 +68,18 @@ void BM_TrackFlip(::benchmark::State& state) {
 void BM_TrackSmooth(::benchmark::State& state) {
   track_bench(state, Pass::Smooth);
 }
+/// The clearance grid every track() call starts with (cells of twice the target length).
+void BM_FaceGrid(::benchmark::State& state) {
+  const BenchMesh& b = bubble(static_cast<int>(state.range(0)));
+  for (auto _ : state) {
+    FaceGrid grid(b.mesh, 2.0 * b.tracker.edge_length);
+    ::benchmark::DoNotOptimize(grid);
+  }
+  count_vertices(state, b.mesh);
+}
+
 BENCHMARK(BM_Track)->Apply(bubble_sizes);
+BENCHMARK(BM_FaceGrid)->Apply(bubble_sizes);
 BENCHMARK(BM_TrackSplit)->Apply(bubble_sizes);
 BENCHMARK(BM_TrackCollapse)->Apply(bubble_sizes);
 BENCHMARK(BM_TrackFlip)->Apply(bubble_sizes);

@@ -1,12 +1,97 @@
 #include "tracker/face_grid.hpp"
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
 #include <algorithm>
+#include <bit>
 #include <cmath>
 
 namespace plateau {
 
+namespace {
+
+std::int64_t cells_in(const std::array<std::int64_t, 3>& a, const std::array<std::int64_t, 3>& b) {
+  return (b[0] - a[0] + 1) * (b[1] - a[1] + 1) * (b[2] - a[2] + 1);
+}
+
+}  // namespace
+
 FaceGrid::FaceGrid(const FoamMesh& mesh, double cell) : cell_(cell > 0 ? cell : 1.0) {
-  for (FaceId f : mesh.faces()) insert(mesh, f.idx);
+  const auto nf = static_cast<std::size_t>(mesh.face_slots());
+  ranges_.assign(nf, Range{});
+  // Cell ranges of the live faces, and where each face's entries start.
+  std::vector<std::size_t> first(nf + 1, 0);
+  using Span = tbb::blocked_range<std::size_t>;
+  tbb::parallel_for(Span(0, nf, 4096), [&](const Span& r) {
+    for (std::size_t f = r.begin(); f != r.end(); ++f) {
+      if (!mesh.alive(FaceId(static_cast<Index>(f)))) continue;
+      const Tri& t = mesh.tri(FaceId(static_cast<Index>(f)));
+      Vec3 lo = mesh.position(VertexId(t[0]));
+      Vec3 hi = lo;
+      for (int k = 1; k < 3; ++k) {
+        lo = lo.cwiseMin(mesh.position(VertexId(t[k])));
+        hi = hi.cwiseMax(mesh.position(VertexId(t[k])));
+      }
+      const auto a = coord(lo);
+      const auto b = coord(hi);
+      // Degenerate giant faces would flood the grid (they are refused anyway).
+      if (cells_in(a, b) > kMaxCells) continue;
+      ranges_[f] = Range{a, b, true};
+      first[f + 1] = static_cast<std::size_t>(cells_in(a, b));
+    }
+  });
+  for (std::size_t f = 0; f < nf; ++f) first[f + 1] += first[f];
+  // Each entry's cell, numbered in order of first appearance through the open-addressing table
+  // (kept at most half full: it doubles as cells are found).
+  const std::size_t n_entries = first[nf];
+  if (n_entries == 0) return;
+  resize_table(std::bit_ceil(std::max<std::size_t>(64, n_entries / 2)));
+  std::vector<std::uint32_t> entry_cell(n_entries);
+  std::vector<std::size_t> count;
+  for (std::size_t f = 0; f < nf; ++f) {
+    const Range& g = ranges_[f];
+    if (!g.set) continue;
+    std::size_t out = first[f];
+    for (auto i = g.lo[0]; i <= g.hi[0]; ++i)
+      for (auto j = g.lo[1]; j <= g.hi[1]; ++j)
+        for (auto k = g.lo[2]; k <= g.hi[2]; ++k) {
+          const Key key = key_of(i, j, k);
+          std::size_t s = mix(key) & mask_;
+          while (slots_[s].key != kEmpty && slots_[s].key != key) s = (s + 1) & mask_;
+          std::size_t c = 0;
+          if (slots_[s].key == kEmpty) {
+            c = count.size();
+            slots_[s] = Slot{key, static_cast<std::int64_t>(c)};
+            count.push_back(0);
+            if (2 * count.size() > slots_.size()) resize_table(2 * slots_.size());
+          } else {
+            c = static_cast<std::size_t>(slots_[s].cell);
+          }
+          ++count[c];
+          entry_cell[out++] = static_cast<std::uint32_t>(c);
+        }
+  }
+  // The entries cell by cell, each cell's faces ascending (faces are visited in order).
+  begin_.assign(count.size() + 1, 0);
+  for (std::size_t c = 0; c < count.size(); ++c) begin_[c + 1] = begin_[c] + count[c];
+  items_.resize(n_entries);
+  std::vector<std::size_t> fill(begin_.begin(), begin_.end() - 1);
+  for (std::size_t f = 0; f < nf; ++f) {
+    for (std::size_t e = first[f]; e < first[f + 1]; ++e) items_[fill[entry_cell[e]]++] = static_cast<Index>(f);
+  }
+}
+
+void FaceGrid::resize_table(std::size_t size) {
+  std::vector<Slot> old(size, Slot{});
+  old.swap(slots_);
+  mask_ = size - 1;
+  for (const Slot& slot : old) {
+    if (slot.key == kEmpty) continue;
+    std::size_t s = mix(slot.key) & mask_;
+    while (slots_[s].key != kEmpty) s = (s + 1) & mask_;
+    slots_[s] = slot;
+  }
 }
 
 std::array<std::int64_t, 3> FaceGrid::coord(const Vec3& x) const {
@@ -14,7 +99,7 @@ std::array<std::int64_t, 3> FaceGrid::coord(const Vec3& x) const {
           static_cast<std::int64_t>(std::floor(x.z() / cell_))};
 }
 
-FaceGrid::Key FaceGrid::key(std::int64_t i, std::int64_t j, std::int64_t k) {
+FaceGrid::Key FaceGrid::key_of(std::int64_t i, std::int64_t j, std::int64_t k) {
   // 21 bits per axis (wrapping is harmless: a collision only adds candidates).
   const auto m = [](std::int64_t v) { return static_cast<std::uint64_t>(v) & 0x1FFFFFu; };
   return m(i) | (m(j) << 21) | (m(k) << 42);
@@ -30,9 +115,8 @@ void FaceGrid::insert(const FoamMesh& mesh, Index face) {
   }
   const auto a = coord(lo);
   const auto b = coord(hi);
-  // Degenerate giant faces would flood the grid; cap the span (they are refused anyway).
-  if ((b[0] - a[0] + 1) * (b[1] - a[1] + 1) * (b[2] - a[2] + 1) > kMaxCells) return;
-  // A face inserted again (its vertices moved) is already listed in the cells of its last range.
+  if (cells_in(a, b) > kMaxCells) return;
+  // A face listed before (its corners moved) is already in the cells of its last range.
   const auto f = static_cast<std::size_t>(face);
   if (f >= ranges_.size()) ranges_.resize(f + 1);
   const Range& last = ranges_[f];
@@ -43,33 +127,26 @@ void FaceGrid::insert(const FoamMesh& mesh, Index face) {
   for (auto i = a[0]; i <= b[0]; ++i)
     for (auto j = a[1]; j <= b[1]; ++j)
       for (auto k = a[2]; k <= b[2]; ++k) {
-        if (!listed(i, j, k)) cells_[key(i, j, k)].push_back(face);
+        if (!listed(i, j, k)) extra_[key_of(i, j, k)].push_back(face);
       }
   ranges_[f] = Range{a, b, true};
-}
-
-std::span<const Index> FaceGrid::cell_faces(std::int64_t i, std::int64_t j, std::int64_t k) const {
-  const auto it = cells_.find(key(i, j, k));
-  if (it == cells_.end()) return {};
-  return it->second;
 }
 
 std::vector<Index> FaceGrid::query(const FoamMesh& mesh, const Vec3& lo, const Vec3& hi) const {
   std::vector<Index> out;
   const auto a = coord(lo);
   const auto b = coord(hi);
-  if ((b[0] - a[0] + 1) * (b[1] - a[1] + 1) * (b[2] - a[2] + 1) > kMaxCells) {
+  if (cells_in(a, b) > kMaxCells) {
     for (FaceId f : mesh.faces()) out.push_back(f.idx);
     return out;
   }
   for (auto i = a[0]; i <= b[0]; ++i)
     for (auto j = a[1]; j <= b[1]; ++j)
       for (auto k = a[2]; k <= b[2]; ++k) {
-        auto it = cells_.find(key(i, j, k));
-        if (it == cells_.end()) continue;
-        for (Index f : it->second) {
+        for_each_in_cell(i, j, k, [&](Index f) {
           if (mesh.alive(FaceId(f))) out.push_back(f);
-        }
+          return false;
+        });
       }
   std::sort(out.begin(), out.end());
   out.erase(std::unique(out.begin(), out.end()), out.end());

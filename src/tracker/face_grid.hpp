@@ -1,6 +1,10 @@
-// A dynamic uniform hash grid over triangle bounding boxes, for the local clearance queries of
-// rewrites: faces are inserted as they are created; removed faces stay in their cells and are
-// skipped by the caller (FoamMesh::alive).
+// A uniform grid over triangle bounding boxes, for the local clearance queries of rewrites.
+//
+// The faces present when the grid is made are bucketed at once: their (cell, face) entries are
+// sorted into one array, cell by cell, and an open-addressing table maps a cell's key to its run.
+// Faces created or moved later are appended to a per-cell overflow list (only for cells their
+// box did not already reach). Removed faces stay in their cells and are skipped by the queries
+// (FoamMesh::alive), so a cell may list a dead face, or a face more than once.
 #pragma once
 
 #include <array>
@@ -17,6 +21,7 @@ class FaceGrid {
  public:
   /// Grid of cell size `cell` holding every live face of `mesh`.
   FaceGrid(const FoamMesh& mesh, double cell);
+  /// Lists `face` (new, or with moved corners) in the cells its current box meets.
   void insert(const FoamMesh& mesh, Index face);
   /// Live faces whose box may overlap the box [lo, hi] (sorted, unique).
   std::vector<Index> query(const FoamMesh& mesh, const Vec3& lo, const Vec3& hi) const;
@@ -36,36 +41,79 @@ class FaceGrid {
     for (auto i = a[0]; i <= b[0]; ++i)
       for (auto j = a[1]; j <= b[1]; ++j)
         for (auto k = a[2]; k <= b[2]; ++k) {
-          const auto it = cells_.find(key(i, j, k));
-          if (it == cells_.end()) continue;
-          for (Index f : it->second) {
-            if (mesh.alive(FaceId(f)) && fn(f)) return true;
-          }
+          const bool hit = for_each_in_cell(i, j, k, [&](Index f) { return mesh.alive(FaceId(f)) && fn(f); });
+          if (hit) return true;
         }
+    return false;
+  }
+  /// Calls `fn(face)` for every entry of cell (i, j, k) (faces whose box met the cell when listed,
+  /// live or removed, a face possibly more than once) until it returns true; returns whether it
+  /// did.
+  template <class Fn>
+  bool for_each_in_cell(std::int64_t i, std::int64_t j, std::int64_t k, Fn&& fn) const {
+    const Key key = key_of(i, j, k);
+    const std::int64_t c = base_cell(key);
+    if (c >= 0) {
+      for (std::size_t e = begin_[static_cast<std::size_t>(c)]; e < begin_[static_cast<std::size_t>(c) + 1]; ++e) {
+        if (fn(items_[e])) return true;
+      }
+    }
+    if (!extra_.empty()) {
+      const auto it = extra_.find(key);
+      if (it != extra_.end()) {
+        for (Index f : it->second) {
+          if (fn(f)) return true;
+        }
+      }
+    }
     return false;
   }
   [[nodiscard]] double cell() const { return cell_; }
   /// Integer coordinates of the cell holding point x.
   [[nodiscard]] std::array<std::int64_t, 3> cell_of(const Vec3& x) const { return coord(x); }
-  /// The entries of cell (i, j, k): faces whose box met the cell when inserted, live or removed,
-  /// a face possibly more than once (empty if the cell holds none).
-  [[nodiscard]] std::span<const Index> cell_faces(std::int64_t i, std::int64_t j, std::int64_t k) const;
-  /// Boxes spanning more cells than this are not inserted, and queries over more cells return
+  /// Boxes spanning more cells than this are not listed, and queries over more cells return
   /// every live face.
   static constexpr std::int64_t kMaxCells = 4096;
 
  private:
   using Key = std::uint64_t;
+  static constexpr Key kEmpty = ~Key{0};  ///< never a cell key (those use 63 bits)
   [[nodiscard]] std::array<std::int64_t, 3> coord(const Vec3& x) const;
-  static Key key(std::int64_t i, std::int64_t j, std::int64_t k);
+  static Key key_of(std::int64_t i, std::int64_t j, std::int64_t k);
+  /// Index of the cell in the bulk-built arrays, or -1 if it held no face then.
+  [[nodiscard]] std::int64_t base_cell(Key key) const {
+    if (slots_.empty()) return -1;
+    for (std::size_t s = mix(key) & mask_;; s = (s + 1) & mask_) {
+      if (slots_[s].key == key) return slots_[s].cell;
+      if (slots_[s].key == kEmpty) return -1;
+    }
+  }
+  /// Rehashes the table into `size` slots (a power of two).
+  void resize_table(std::size_t size);
+  static std::size_t mix(Key key) {
+    key ^= key >> 33;
+    key *= 0xff51afd7ed558ccdULL;
+    key ^= key >> 33;
+    return static_cast<std::size_t>(key);
+  }
   /// The cell range a face was last listed in.
   struct Range {
     std::array<std::int64_t, 3> lo{};
     std::array<std::int64_t, 3> hi{};
     bool set = false;
   };
+  struct Slot {
+    Key key = kEmpty;
+    std::int64_t cell = -1;
+  };
   double cell_;
-  std::unordered_map<Key, std::vector<Index>> cells_;
+  // Faces present at construction: entries cell by cell, and the table from key to cell.
+  std::vector<std::size_t> begin_;
+  std::vector<Index> items_;
+  std::vector<Slot> slots_;
+  std::size_t mask_ = 0;
+  // Faces listed since.
+  std::unordered_map<Key, std::vector<Index>> extra_;
   std::vector<Range> ranges_;
 };
 

@@ -156,12 +156,13 @@ bool crosses_other_films(const FoamMesh& mesh, const Preview& pv, const std::vec
             }
           }
           if (mask == 0) continue;
-          for (Index f : grid.cell_faces(i, j, k)) {
-            if (!mesh.alive(FaceId(f))) continue;
+          grid.for_each_in_cell(i, j, k, [&](Index f) {
+            if (!mesh.alive(FaceId(f))) return false;
             std::uint64_t& m = marks[static_cast<std::size_t>(f)];
             if (m == 0) marked.push_back(f);
             m |= mask;
-          }
+            return false;
+          });
         }
     // The marks are cleared before any test, so the next call starts from zero whatever happens.
     std::vector<std::pair<Index, std::uint64_t>> tests;
