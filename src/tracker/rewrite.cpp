@@ -1,6 +1,7 @@
 #include "plateau/rewrite.hpp"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <numbers>
 #include <cstdint>
@@ -172,13 +173,30 @@ bool crosses_other_films(const FoamMesh& mesh, const Preview& pv, const std::vec
       if (stays(f)) tests.emplace_back(f, m);
       m = 0;
     }
+    // The changed faces' boxes side by side, and the box around them all.
+    thread_local std::vector<Vec3> box_lo, box_hi;
+    box_lo.resize(changed.size());
+    box_hi.resize(changed.size());
+    Vec3 union_lo = changed[0].lo, union_hi = changed[0].hi;
+    for (std::size_t c = 0; c < changed.size(); ++c) {
+      box_lo[c] = changed[c].lo;
+      box_hi[c] = changed[c].hi;
+      union_lo = union_lo.cwiseMin(changed[c].lo);
+      union_hi = union_hi.cwiseMax(changed[c].hi);
+    }
+    const auto apart = [](const Vec3& alo, const Vec3& ahi, const Vec3& blo, const Vec3& bhi) {
+      return (alo.array() > bhi.array()).any() || (ahi.array() < blo.array()).any();
+    };
     std::array<Vec3, 3> q;
     Vec3 lo, hi;
     for (const auto& [f, mask] : tests) {
       const Tri& t = mesh.tri(FaceId(f));
       corners(t, q, lo, hi);
-      for (std::size_t c = 0; c < changed.size(); ++c) {
-        if (((mask >> c) & 1u) && changed_meets(changed[c], t, q, lo, hi)) return true;
+      if (apart(lo, hi, union_lo, union_hi)) continue;
+      for (std::uint64_t m = mask; m != 0; m &= m - 1) {
+        const auto c = static_cast<std::size_t>(std::countr_zero(m));
+        if (apart(lo, hi, box_lo[c], box_hi[c])) continue;
+        if (triangles_intersect(changed[c].v, changed[c].p, t, q)) return true;
       }
     }
   } else {
