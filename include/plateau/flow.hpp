@@ -28,6 +28,22 @@ enum class JunctionRule : std::uint8_t {
   NeighborAverage,
 };
 
+/// How the volume correction solves its region system (one row per closed region).
+enum class VolumeSolver {
+  /// Direct below kIterativeVolumeSolveFrom closed regions, iterative from there.
+  Auto,
+  /// Sparse LDLᵀ factorisation (simplicial, AMD ordering): fastest for small systems.
+  Direct,
+  /// Conjugate gradients with a diagonal preconditioner, to a relative residual of 1e-14; falls
+  /// back to the factorisation if that is not reached in 1000 iterations (the lattices need about
+  /// 30-110).
+  Iterative,
+};
+/// Closed-region count from which VolumeSolver::Auto solves iteratively. Measured on cubic
+/// lattices: at 512 regions the factorisation is 10 % faster, at 729 conjugate gradients are 11 %
+/// faster, at 4913 2.3 times (about 110 iterations a solve).
+inline constexpr int kIterativeVolumeSolveFrom = 1000;
+
 struct FlowSettings {
   double dt = 0.01;               ///< time step (s); sub-stepped when above the stability bound
   double surface_tension = 1.0;   ///< σ; the flow uses β = 2σ (two liquid-air interfaces)
@@ -37,6 +53,7 @@ struct FlowSettings {
   int volume_iterations = 4;      ///< Newton-like passes per step (stops early at tolerance)
   double volume_tolerance = 1e-12;///< relative volume error at which the passes stop
   JunctionRule junction_rule = JunctionRule::ConstraintGradient;
+  VolumeSolver volume_solver = VolumeSolver::Auto;
   double cfl_safety = 0.9;        ///< fraction of the stability bound a sub-step may use
   double max_travel = 0.3;        ///< largest move per sub-step, as a fraction of the shortest incident edge
   /// The most sub-steps the travel bound may ask for on account of free vertices: beyond it the

@@ -7,6 +7,7 @@
 // first-order, so it is repeated until the relative error is below the tolerance.
 #include <Eigen/Dense>
 #include <Eigen/Sparse>
+#include <Eigen/IterativeLinearSolvers>
 #include <Eigen/SparseCholesky>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -87,7 +88,7 @@ RegionRows closed_rows(const RegionTable& regions, Label nr) {
 /// regions without films get a unit diagonal (zero solution).
 Eigen::VectorXd solve_region_system(const FoamMesh& mesh, const std::vector<Label>& closed,
                                     const std::vector<double>& vols,
-                                    const std::vector<Eigen::Triplet<double>>& trip) {
+                                    const std::vector<Eigen::Triplet<double>>& trip, VolumeSolver how) {
   const auto k = static_cast<Index>(closed.size());
   Eigen::SparseMatrix<double> m(k, k);
   m.setFromTriplets(trip.begin(), trip.end());
@@ -100,11 +101,25 @@ Eigen::VectorXd solve_region_system(const FoamMesh& mesh, const std::vector<Labe
     rhs[i] = std::isfinite(t) ? t - vols[closed[i]] : 0.0;
     m.coeffRef(i, i) += m.coeff(i, i) > 0 ? shift : 1.0;
   }
-  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver(m);
-  if (solver.info() != Eigen::Success) {
-    throw SimulationError("volume correction: the region system could not be factorised");
+  const bool iterative =
+      how == VolumeSolver::Iterative || (how == VolumeSolver::Auto && k >= kIterativeVolumeSolveFrom);
+  Eigen::VectorXd x;
+  bool solved = false;
+  if (iterative) {
+    // Single-threaded and in a fixed order: the same result for any thread count.
+    Eigen::ConjugateGradient<Eigen::SparseMatrix<double>, Eigen::Lower | Eigen::Upper> cg(m);
+    cg.setTolerance(1e-14);
+    cg.setMaxIterations(1000);
+    x = cg.solve(rhs);
+    solved = cg.info() == Eigen::Success;
   }
-  Eigen::VectorXd x = solver.solve(rhs);
+  if (!solved) {
+    Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver(m);
+    if (solver.info() != Eigen::Success) {
+      throw SimulationError("volume correction: the region system could not be factorised");
+    }
+    x = solver.solve(rhs);
+  }
   for (Index i = 0; i < k; ++i) {
     if (!std::isfinite(x[i])) x[i] = 0.0;
   }
@@ -112,7 +127,7 @@ Eigen::VectorXd solve_region_system(const FoamMesh& mesh, const std::vector<Labe
 }
 
 /// Solves M d = ΔV for the closed regions; d indexed by label (0 for open and dead regions).
-std::vector<double> solve_pressures(const FoamMesh& mesh, const std::vector<double>& vols) {
+std::vector<double> solve_pressures(const FoamMesh& mesh, const std::vector<double>& vols, VolumeSolver how) {
   const RegionTable& regions = mesh.regions();
   const Label nr = static_cast<Label>(vols.size());
   const auto [row, closed] = closed_rows(regions, nr);
@@ -132,7 +147,7 @@ std::vector<double> solve_pressures(const FoamMesh& mesh, const std::vector<doub
     }
   }
   for (std::size_t i = 0; i < diag.size(); ++i) trip.emplace_back(static_cast<Index>(i), static_cast<Index>(i), diag[i]);
-  const Eigen::VectorXd x = solve_region_system(mesh, closed, vols, trip);
+  const Eigen::VectorXd x = solve_region_system(mesh, closed, vols, trip, how);
   const auto k = static_cast<Index>(closed.size());
   for (Index i = 0; i < k; ++i) d[closed[i]] = x[i];
   return d;
@@ -262,7 +277,7 @@ void vertex_volume_gradients(const FoamMesh& mesh, const std::vector<Index>& row
 /// mass-weighted least-norm displacement that meets every target to first order. Its fixed point
 /// is exactly the discrete constrained minimum (∇A = Σ λ ∇V), at junctions too.
 void gradient_correction(const FoamMesh& mesh, const std::vector<double>& vols, const std::vector<double>& mass,
-                         GradientScratch& scratch, std::vector<Vec3>& disp) {
+                         VolumeSolver how, GradientScratch& scratch, std::vector<Vec3>& disp) {
   const RegionTable& regions = mesh.regions();
   const Label nr = static_cast<Label>(vols.size());
   const auto [row, closed] = closed_rows(regions, nr);
@@ -295,7 +310,7 @@ void gradient_correction(const FoamMesh& mesh, const std::vector<double>& vols, 
     }
   }
   for (std::size_t t = 0; t < trip.size(); ++t) trip[t] = {trip[t].row(), trip[t].col(), value[t]};
-  const Eigen::VectorXd lambda = solve_region_system(mesh, closed, vols, trip);
+  const Eigen::VectorXd lambda = solve_region_system(mesh, closed, vols, trip, how);
   tbb::parallel_for(tbb::blocked_range<Index>(0, nv, kVertexGrain), [&](const tbb::blocked_range<Index>& r) {
     for (Index v = r.begin(); v < r.end(); ++v) {
       const auto b = static_cast<std::size_t>(offset[static_cast<std::size_t>(v)]);
@@ -328,9 +343,9 @@ double correct_volumes(FoamMesh& mesh, const FlowSettings& settings, double dt) 
   GradientScratch scratch;
   for (int pass = 0; pass < settings.volume_iterations && err > settings.volume_tolerance; ++pass) {
     if (settings.junction_rule == JunctionRule::ConstraintGradient) {
-      gradient_correction(mesh, vols, mass, scratch, disp);
+      gradient_correction(mesh, vols, mass, settings.volume_solver, scratch, disp);
     } else {
-    const std::vector<double> d = solve_pressures(mesh, vols);
+    const std::vector<double> d = solve_pressures(mesh, vols, settings.volume_solver);
     std::fill(disp.begin(), disp.end(), Vec3::Zero());
     // Manifold vertices first (and the sheet structure of every vertex).
     for (Index v = 0; v < nv; ++v) {

@@ -36,6 +36,7 @@ const std::vector<std::string> kFlowKeys = {"dt",
                                             "volume_iterations",
                                             "volume_tolerance",
                                             "junction_rule",
+                                            "volume_solver",
                                             "cfl_safety",
                                             "max_travel",
                                             "max_travel_substeps",
@@ -316,6 +317,18 @@ void parse_flow(const Parser& p, const json& f, FlowSettings& s) {
     } else {
       p.fail("flow.junction_rule",
              "unknown rule '" + r + "'; expected constraint_gradient, least_squares or average");
+    }
+  }
+  if (f.contains("volume_solver")) {
+    const std::string v = p.string(f["volume_solver"], "flow.volume_solver");
+    if (v == "auto") {
+      s.volume_solver = VolumeSolver::Auto;
+    } else if (v == "direct") {
+      s.volume_solver = VolumeSolver::Direct;
+    } else if (v == "iterative") {
+      s.volume_solver = VolumeSolver::Iterative;
+    } else {
+      p.fail("flow.volume_solver", "unknown solver '" + v + "'; expected auto, direct or iterative");
     }
   }
   if (f.contains("cfl_safety"))
@@ -661,6 +674,18 @@ const char* junction_rule_name(JunctionRule r) {
   return "constraint_gradient";
 }
 
+const char* volume_solver_name(VolumeSolver v) {
+  switch (v) {
+    case VolumeSolver::Auto:
+      return "auto";
+    case VolumeSolver::Direct:
+      return "direct";
+    case VolumeSolver::Iterative:
+      return "iterative";
+  }
+  return "auto";
+}
+
 const char* format_name(PlyFormat f) {
   return f == PlyFormat::Ascii ? "ply_ascii" : "ply";
 }
@@ -766,6 +791,7 @@ json scene_to_json(const Scene& s) {
                {"volume_iterations", f.volume_iterations},
                {"volume_tolerance", f.volume_tolerance},
                {"junction_rule", junction_rule_name(f.junction_rule)},
+               {"volume_solver", volume_solver_name(f.volume_solver)},
                {"cfl_safety", f.cfl_safety},
                {"max_travel", f.max_travel},
                {"max_travel_substeps", f.max_travel_substeps},

@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <limits>
 
 #include "fixtures.hpp"
@@ -84,6 +85,64 @@ TEST(VolumeCorrection, ClusterWithoutAirIsNotSingular) {
   s.mesh.regions()[2].target_volume = 1.1;
   FlowSettings fs;
   fs.volume_iterations = 6;
+  correct_volumes(s.mesh, fs, 0.0);
+  EXPECT_NEAR(region_volumes(s.mesh)[2], 1.1, 1e-9);
+  EXPECT_NEAR(region_volumes(s.mesh)[1], 26.0, 1e-9);
+}
+
+/// A k × k × k lattice of closed unit cells in air, every target 0.5 % above or below the cell's
+/// volume in a checkerboard.
+GeneratedScene lattice_with_new_targets(int k) {
+  std::vector<Label> cells(static_cast<std::size_t>(k) * k * k);
+  for (std::size_t i = 0; i < cells.size(); ++i) cells[i] = static_cast<Label>(i + 1);
+  GeneratedScene s;
+  s.mesh = make_cell_complex(k, k, k, cells, 1.0, 2);
+  s.open_regions = {0};
+  s = prepared(std::move(s));
+  for (Label r : s.mesh.regions().closed()) s.mesh.regions()[r].target_volume *= (r % 2 == 0) ? 1.005 : 0.995;
+  return s;
+}
+
+TEST(VolumeCorrection, IterativeAndDirectSolvesAgree) {
+  // 1000 closed regions: `auto` solves iteratively here, which must meet every target as the
+  // factorisation does, and move every vertex the same way to round-off.
+  const GeneratedScene start = lattice_with_new_targets(10);
+  ASSERT_EQ(start.mesh.regions().closed().size(), static_cast<std::size_t>(kIterativeVolumeSolveFrom));
+  std::vector<FoamMesh> results;
+  for (VolumeSolver how : {VolumeSolver::Direct, VolumeSolver::Iterative, VolumeSolver::Auto}) {
+    FoamMesh m = start.mesh;
+    FlowSettings fs;
+    fs.volume_solver = how;
+    const double err = correct_volumes(m, fs, 0.0);
+    EXPECT_LT(err, fs.volume_tolerance) << static_cast<int>(how);
+    const auto v = region_volumes(m);
+    for (Label r : m.regions().closed()) {
+      ASSERT_NEAR(v[r], m.regions()[r].target_volume, 1e-12 * m.regions()[r].target_volume) << r;
+    }
+    results.push_back(std::move(m));
+  }
+  // The moves are about 0.005 / 6 of a unit cell; the two solves agree far below that.
+  double worst = 0;
+  for (VertexId v : start.mesh.vertices()) {
+    worst = std::max(worst, (results[0].position(v) - results[1].position(v)).norm());
+    EXPECT_EQ(results[1].position(v), results[2].position(v)) << "auto did not solve iteratively";
+  }
+  EXPECT_LT(worst, 1e-12);
+}
+
+TEST(VolumeCorrection, IterativeSolveOfAClusterWithoutAir) {
+  // The nested cubes' cluster has no air: its system is singular but for the tiny diagonal shift,
+  // and conjugate gradients must still find the targets.
+  std::vector<Label> cells(27, 1);
+  cells[13] = 2;
+  GeneratedScene s;
+  s.mesh = make_cell_complex(3, 3, 3, cells, 1.0, 2);
+  s.open_regions = {0};
+  s = prepared(std::move(s));
+  s.mesh.regions()[2].target_volume = 1.1;
+  FlowSettings fs;
+  fs.volume_iterations = 6;
+  fs.volume_solver = VolumeSolver::Iterative;
   correct_volumes(s.mesh, fs, 0.0);
   EXPECT_NEAR(region_volumes(s.mesh)[2], 1.1, 1e-9);
   EXPECT_NEAR(region_volumes(s.mesh)[1], 26.0, 1e-9);

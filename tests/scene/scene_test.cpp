@@ -204,6 +204,8 @@ TEST(SceneParse, RangesAreChecked) {
   EXPECT_NE(parse_error(base, {"flow.junction_rule=best"})
                 .find("constraint_gradient, least_squares or average"),
             std::string::npos);
+  EXPECT_NE(parse_error(base, {"flow.volume_solver=lu"}).find("flow.volume_solver: unknown solver 'lu'; expected auto, direct or iterative"),
+            std::string::npos);
   EXPECT_NE(parse_error(base, {"steps=3", "time=1"}).find("time: give either steps or time"),
             std::string::npos);
 }
@@ -261,6 +263,13 @@ TEST(SceneJson, RoundTrips) {
     EXPECT_EQ(parse(scene_to_json(a).dump()).flow.junction_rule, a.flow.junction_rule) << rule;
     EXPECT_EQ(scene_to_json(a)["flow"]["junction_rule"], rule);
   }
+  for (const char* solver : {"auto", "direct", "iterative"}) {
+    const Scene a = parse(kDouble, {std::string("flow.volume_solver=") + solver});
+    EXPECT_EQ(parse(scene_to_json(a).dump()).flow.volume_solver, a.flow.volume_solver) << solver;
+    EXPECT_EQ(scene_to_json(a)["flow"]["volume_solver"], solver);
+  }
+  EXPECT_EQ(parse(kDouble).flow.volume_solver, VolumeSolver::Auto);
+  EXPECT_EQ(parse(kDouble, {"flow.volume_solver=direct"}).flow.volume_solver, VolumeSolver::Direct);
 }
 
 TEST(SceneBuild, GeneratorTargetsAndOpenRegions) {
