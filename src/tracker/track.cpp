@@ -1,5 +1,9 @@
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
 #include <algorithm>
 #include <chrono>
+#include <cstdint>
 #include <limits>
 #include <queue>
 #include <cmath>
@@ -119,9 +123,15 @@ std::vector<double> sizing_field(const FoamMesh& mesh, const TrackerSettings& s)
   std::vector<double> dist(nv, std::numeric_limits<double>::infinity());
   using Item = std::pair<double, Index>;
   std::priority_queue<Item, std::vector<Item>, std::greater<>> queue;
+  // Junction vertices (three regions or more) are the sources; found in parallel.
+  std::vector<std::uint8_t> junction(static_cast<std::size_t>(nv), 0);
+  tbb::parallel_for(tbb::blocked_range<Index>(0, nv, 1024), [&](const tbb::blocked_range<Index>& r) {
+    for (Index v = r.begin(); v < r.end(); ++v) {
+      junction[static_cast<std::size_t>(v)] = mesh.alive(VertexId(v)) && vertex_regions(mesh, VertexId(v)).size() >= 3;
+    }
+  });
   for (Index v = 0; v < nv; ++v) {
-    if (!mesh.alive(VertexId(v))) continue;
-    if (vertex_regions(mesh, VertexId(v)).size() >= 3) {
+    if (junction[static_cast<std::size_t>(v)]) {
       dist[v] = 0;
       queue.push({0.0, v});
     }
@@ -130,11 +140,15 @@ std::vector<double> sizing_field(const FoamMesh& mesh, const TrackerSettings& s)
     const auto [d, v] = queue.top();
     queue.pop();
     if (d > dist[v] || d > reach) continue;
-    for (VertexId w : mesh.vertex_neighbors(VertexId(v))) {
-      const double nd = d + edge_len(mesh, v, w.idx);
-      if (nd < dist[w.idx]) {
-        dist[w.idx] = nd;
-        queue.push({nd, w.idx});
+    // Every other corner of every face at v (a neighbour met twice is relaxed to the same value).
+    for (Index f : mesh.vertex_faces(VertexId(v))) {
+      for (Index w : mesh.tri(FaceId(f))) {
+        if (w == v) continue;
+        const double nd = d + edge_len(mesh, v, w);
+        if (nd < dist[w]) {
+          dist[w] = nd;
+          queue.push({nd, w});
+        }
       }
     }
   }
