@@ -5,7 +5,11 @@
 // Each copy moves towards its own fan by δ. The faces keep their other corners, so a region's
 // volume changes by the tetrahedra the moved faces sweep: at most δ/3 times the area of its faces
 // at the vertex.
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
 #include <algorithm>
+#include <cstdint>
 #include <cmath>
 #include <limits>
 #include <numeric>
@@ -136,8 +140,17 @@ int separate_singular_vertices(FoamMesh& mesh, double offset, const RewriteRules
                                std::vector<std::string>* log) {
   int done = 0;
   const Index n = mesh.vertex_slots();
+  // Which vertices are singular, found in parallel. Separating one vertex leaves the fans of every
+  // other as they were: two faces at w that share a corner u also share the edge wu, so they lie
+  // in one fan at u and keep a common copy of it.
+  std::vector<std::uint8_t> singular(static_cast<std::size_t>(n), 0);
+  tbb::parallel_for(tbb::blocked_range<Index>(0, n, 512), [&](const tbb::blocked_range<Index>& r) {
+    for (Index v = r.begin(); v < r.end(); ++v) {
+      singular[static_cast<std::size_t>(v)] = mesh.alive(VertexId(v)) && vertex_fans(mesh, v).size() >= 2;
+    }
+  });
   for (Index v = 0; v < n; ++v) {
-    if (!mesh.alive(VertexId(v))) continue;
+    if (!singular[static_cast<std::size_t>(v)] || !mesh.alive(VertexId(v))) continue;
     const std::size_t fans = vertex_fans(mesh, v).size();
     if (fans < 2) continue;
     const std::string why = separate_singular_vertex(mesh, v, offset, rules, grid);
