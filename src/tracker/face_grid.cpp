@@ -20,8 +20,7 @@ std::int64_t cells_in(const std::array<std::int64_t, 3>& a, const std::array<std
 FaceGrid::FaceGrid(const FoamMesh& mesh, double cell) : cell_(cell > 0 ? cell : 1.0) {
   const auto nf = static_cast<std::size_t>(mesh.face_slots());
   ranges_.assign(nf, Range{});
-  // Cell ranges of the live faces, and where each face's entries start.
-  std::vector<std::size_t> first(nf + 1, 0);
+  // Cell ranges of the live faces.
   using Span = tbb::blocked_range<std::size_t>;
   tbb::parallel_for(Span(0, nf, 4096), [&](const Span& r) {
     for (std::size_t f = r.begin(); f != r.end(); ++f) {
@@ -37,48 +36,51 @@ FaceGrid::FaceGrid(const FoamMesh& mesh, double cell) : cell_(cell > 0 ? cell : 
       const auto b = coord(hi);
       // Degenerate giant faces would flood the grid (they are refused anyway).
       if (cells_in(a, b) > kMaxCells) continue;
-      ranges_[f] = Range{a, b, true};
-      first[f + 1] = static_cast<std::size_t>(cells_in(a, b));
+      ranges_[f] = Range::of(a, b);
     }
   });
-  for (std::size_t f = 0; f < nf; ++f) first[f + 1] += first[f];
-  // Each entry's cell, numbered in order of first appearance through the open-addressing table
-  // (kept at most half full: it doubles as cells are found).
-  const std::size_t n_entries = first[nf];
-  if (n_entries == 0) return;
+  // Two sweeps over every face's cells in face order, through the open-addressing table (kept at
+  // most half full: it doubles as cells are found): the first numbers the cells in order of first
+  // appearance and counts their entries, the second lays the entries out cell by cell. Cells are
+  // filled from their ends with the faces taken last to first, so each lists its faces ascending.
+  std::size_t n_entries = 0;
+  for (const Range& g : ranges_) n_entries += g.set ? static_cast<std::size_t>(cells_in(g.low(), g.high())) : 0;
   resize_table(std::bit_ceil(std::max<std::size_t>(64, n_entries / 2)));
-  std::vector<std::uint32_t> entry_cell(n_entries);
-  std::vector<std::size_t> count;
-  for (std::size_t f = 0; f < nf; ++f) {
+  begin_.assign(1, 0);  // begin_[c + 1] counts cell c's entries, then marks where it ends
+  const auto cells_of = [&](std::size_t f, const auto& visit) {
     const Range& g = ranges_[f];
-    if (!g.set) continue;
-    std::size_t out = first[f];
-    for (auto i = g.lo[0]; i <= g.hi[0]; ++i)
-      for (auto j = g.lo[1]; j <= g.hi[1]; ++j)
-        for (auto k = g.lo[2]; k <= g.hi[2]; ++k) {
-          const Key key = key_of(i, j, k);
-          std::size_t s = mix(key) & mask_;
-          while (slots_[s].key != kEmpty && slots_[s].key != key) s = (s + 1) & mask_;
-          std::size_t c = 0;
-          if (slots_[s].key == kEmpty) {
-            c = count.size();
-            slots_[s] = Slot{key, static_cast<std::int64_t>(c)};
-            count.push_back(0);
-            if (2 * count.size() > slots_.size()) resize_table(2 * slots_.size());
-          } else {
-            c = static_cast<std::size_t>(slots_[s].cell);
-          }
-          ++count[c];
-          entry_cell[out++] = static_cast<std::uint32_t>(c);
-        }
-  }
-  // The entries cell by cell, each cell's faces ascending (faces are visited in order).
-  begin_.assign(count.size() + 1, 0);
-  for (std::size_t c = 0; c < count.size(); ++c) begin_[c + 1] = begin_[c] + count[c];
-  items_.resize(n_entries);
-  std::vector<std::size_t> fill(begin_.begin(), begin_.end() - 1);
+    if (!g.set) return;
+    for (std::int64_t i = g.lo[0]; i <= g.hi[0]; ++i)
+      for (std::int64_t j = g.lo[1]; j <= g.hi[1]; ++j)
+        for (std::int64_t k = g.lo[2]; k <= g.hi[2]; ++k) visit(key_of(i, j, k));
+  };
   for (std::size_t f = 0; f < nf; ++f) {
-    for (std::size_t e = first[f]; e < first[f + 1]; ++e) items_[fill[entry_cell[e]]++] = static_cast<Index>(f);
+    cells_of(f, [&](Key key) {
+      std::size_t s = mix(key) & mask_;
+      while (slots_[s].key != kEmpty && slots_[s].key != key) s = (s + 1) & mask_;
+      if (slots_[s].key == kEmpty) {
+        slots_[s] = Slot{key, static_cast<std::int64_t>(begin_.size() - 1)};
+        begin_.push_back(1);
+        if (2 * (begin_.size() - 1) > slots_.size()) resize_table(2 * slots_.size());
+      } else {
+        ++begin_[static_cast<std::size_t>(slots_[s].cell) + 1];
+      }
+    });
+  }
+  for (std::size_t c = 1; c < begin_.size(); ++c) begin_[c] += begin_[c - 1];
+  items_.resize(n_entries);
+  for (std::size_t f = nf; f-- > 0;) {
+    cells_of(f, [&](Key key) {
+      items_[--begin_[static_cast<std::size_t>(base_cell(key)) + 1]] = static_cast<Index>(f);
+    });
+  }
+  // begin_[c + 1] now holds where cell c starts: shift down so that begin_[c] does.
+  std::copy(begin_.begin() + 1, begin_.end(), begin_.begin());
+  begin_.back() = n_entries;
+  // Faces whose cell range does not fit the 32-bit ranges (coordinates beyond 2^31 cells) go to
+  // the overflow lists.
+  for (std::size_t f = 0; f < nf; ++f) {
+    if (!ranges_[f].set && mesh.alive(FaceId(static_cast<Index>(f)))) insert(mesh, static_cast<Index>(f));
   }
 }
 
@@ -129,7 +131,7 @@ void FaceGrid::insert(const FoamMesh& mesh, Index face) {
       for (auto k = a[2]; k <= b[2]; ++k) {
         if (!listed(i, j, k)) extra_[key_of(i, j, k)].push_back(face);
       }
-  ranges_[f] = Range{a, b, true};
+  ranges_[f] = Range::of(a, b);
 }
 
 std::vector<Index> FaceGrid::query(const FoamMesh& mesh, const Vec3& lo, const Vec3& hi) const {

@@ -9,6 +9,7 @@
 
 #include <array>
 #include <cstdint>
+#include <climits>
 #include <span>
 #include <unordered_map>
 #include <vector>
@@ -96,11 +97,24 @@ class FaceGrid {
     key ^= key >> 33;
     return static_cast<std::size_t>(key);
   }
-  /// The cell range a face was last listed in.
+  /// The cell range a face was last listed in, in 32-bit coordinates (a range that does not fit
+  /// is kept unset: the face is then listed again wherever its box goes, which only adds entries).
   struct Range {
-    std::array<std::int64_t, 3> lo{};
-    std::array<std::int64_t, 3> hi{};
+    std::array<std::int32_t, 3> lo{};
+    std::array<std::int32_t, 3> hi{};
     bool set = false;
+    static Range of(const std::array<std::int64_t, 3>& a, const std::array<std::int64_t, 3>& b) {
+      Range r;
+      for (int d = 0; d < 3; ++d) {
+        if (a[d] < INT32_MIN || b[d] > INT32_MAX) return Range{};
+        r.lo[d] = static_cast<std::int32_t>(a[d]);
+        r.hi[d] = static_cast<std::int32_t>(b[d]);
+      }
+      r.set = true;
+      return r;
+    }
+    [[nodiscard]] std::array<std::int64_t, 3> low() const { return {lo[0], lo[1], lo[2]}; }
+    [[nodiscard]] std::array<std::int64_t, 3> high() const { return {hi[0], hi[1], hi[2]}; }
   };
   struct Slot {
     Key key = kEmpty;

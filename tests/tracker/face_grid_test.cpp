@@ -84,6 +84,27 @@ TEST(FaceGridTest, FindsEveryOverlappingFaceAfterMovesAddsAndRemovals) {
   EXPECT_GT(check_queries(m, grid, rng, 200), 500u);
 }
 
+TEST(FaceGridTest, FacesBeyondTwoToTheThirtyOneCellsAreFound) {
+  // Cells of 1e-7 around x = 1000: cell coordinates near 1e10, past 32 bits.
+  FoamMesh m;
+  const Vec3 o(1000.0, -1000.0, 1000.0);
+  const VertexId a = m.add_vertex(o);
+  const VertexId b = m.add_vertex(o + Vec3(2e-7, 0, 0));
+  const VertexId c = m.add_vertex(o + Vec3(0, 2e-7, 0));
+  const VertexId d = m.add_vertex(o + Vec3(0, 0, 2e-7));
+  const FaceId f = m.add_face({a.idx, b.idx, c.idx}, {0, 1});
+  FaceGrid grid(m, 1e-7);
+  EXPECT_EQ(grid.query(m, o - Vec3::Constant(1e-8), o + Vec3::Constant(1e-8)), std::vector<Index>{f.idx});
+  EXPECT_TRUE(grid.query(m, o + Vec3::Constant(1e-6), o + Vec3::Constant(2e-6)).empty());
+  // A face added and one moved later are found too.
+  const FaceId g = m.add_face({a.idx, b.idx, d.idx}, {0, 1});
+  grid.insert(m, g.idx);
+  m.position(c) = o + Vec3(0, 9e-7, 0);
+  grid.insert(m, f.idx);
+  EXPECT_EQ(grid.query(m, o + Vec3(0, 8e-7, 0), o + Vec3(1e-8, 9e-7, 1e-8)), std::vector<Index>{f.idx});
+  EXPECT_EQ(grid.query(m, o + Vec3(0, 0, 1.5e-7), o + Vec3(1e-8, 1e-8, 2e-7)), std::vector<Index>{g.idx});
+}
+
 TEST(FaceGridTest, EmptyMeshAnswersNothing) {
   const FoamMesh m;
   const FaceGrid grid(m, 1.0);
