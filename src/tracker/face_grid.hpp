@@ -1,15 +1,15 @@
 // A uniform grid over triangle bounding boxes, for the local clearance queries of rewrites.
 //
-// The faces present when the grid is made are bucketed at once: their (cell, face) entries are
-// sorted into one array, cell by cell, and an open-addressing table maps a cell's key to its run.
+// The faces present when the grid is made are bucketed at once: their entries are laid out in one
+// array, cell by cell, and an open-addressing table maps a cell's key to its run.
 // Faces created or moved later are appended to a per-cell overflow list (only for cells their
 // box did not already reach). Removed faces stay in their cells and are skipped by the queries
 // (FoamMesh::alive), so a cell may list a dead face, or a face more than once.
 #pragma once
 
 #include <array>
-#include <cstdint>
 #include <climits>
+#include <cstdint>
 #include <span>
 #include <unordered_map>
 #include <vector>
