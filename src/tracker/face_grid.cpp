@@ -25,15 +25,7 @@ FaceGrid::FaceGrid(const FoamMesh& mesh, double cell) : cell_(cell > 0 ? cell : 
   tbb::parallel_for(Span(0, nf, 4096), [&](const Span& r) {
     for (std::size_t f = r.begin(); f != r.end(); ++f) {
       if (!mesh.alive(FaceId(static_cast<Index>(f)))) continue;
-      const Tri& t = mesh.tri(FaceId(static_cast<Index>(f)));
-      Vec3 lo = mesh.position(VertexId(t[0]));
-      Vec3 hi = lo;
-      for (int k = 1; k < 3; ++k) {
-        lo = lo.cwiseMin(mesh.position(VertexId(t[k])));
-        hi = hi.cwiseMax(mesh.position(VertexId(t[k])));
-      }
-      const auto a = coord(lo);
-      const auto b = coord(hi);
+      const auto [a, b] = cells_of_face(mesh, static_cast<Index>(f));
       // Degenerate giant faces would flood the grid (they are refused anyway).
       if (cells_in(a, b) > kMaxCells) continue;
       ranges_[f] = Range::of(a, b);
@@ -107,7 +99,8 @@ FaceGrid::Key FaceGrid::key_of(std::int64_t i, std::int64_t j, std::int64_t k) {
   return m(i) | (m(j) << 21) | (m(k) << 42);
 }
 
-void FaceGrid::insert(const FoamMesh& mesh, Index face) {
+std::pair<std::array<std::int64_t, 3>, std::array<std::int64_t, 3>> FaceGrid::cells_of_face(const FoamMesh& mesh,
+                                                                                            Index face) const {
   const Tri& t = mesh.tri(FaceId(face));
   Vec3 lo = mesh.position(VertexId(t[0]));
   Vec3 hi = lo;
@@ -115,8 +108,11 @@ void FaceGrid::insert(const FoamMesh& mesh, Index face) {
     lo = lo.cwiseMin(mesh.position(VertexId(t[k])));
     hi = hi.cwiseMax(mesh.position(VertexId(t[k])));
   }
-  const auto a = coord(lo);
-  const auto b = coord(hi);
+  return {coord(lo), coord(hi)};
+}
+
+void FaceGrid::insert(const FoamMesh& mesh, Index face) {
+  const auto [a, b] = cells_of_face(mesh, face);
   if (cells_in(a, b) > kMaxCells) return;
   // A face listed before (its corners moved) is already in the cells of its last range.
   const auto f = static_cast<std::size_t>(face);

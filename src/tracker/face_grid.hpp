@@ -12,6 +12,7 @@
 #include <cstdint>
 #include <span>
 #include <unordered_map>
+#include <utility>
 #include <vector>
 
 #include "plateau/mesh.hpp"
@@ -80,6 +81,9 @@ class FaceGrid {
   using Key = std::uint64_t;
   static constexpr Key kEmpty = ~Key{0};  ///< never a cell key (those use 63 bits)
   [[nodiscard]] std::array<std::int64_t, 3> coord(const Vec3& x) const;
+  /// The cells of the lowest and highest corner of the face's current box.
+  [[nodiscard]] std::pair<std::array<std::int64_t, 3>, std::array<std::int64_t, 3>> cells_of_face(const FoamMesh& mesh,
+                                                                                                Index face) const;
   static Key key_of(std::int64_t i, std::int64_t j, std::int64_t k);
   /// Index of the cell in the bulk-built arrays, or -1 if it held no face then.
   [[nodiscard]] std::int64_t base_cell(Key key) const {

@@ -76,18 +76,23 @@ TEST(VolumeCorrection, ConstraintGradientConvergesQuadratically) {
 TEST(VolumeCorrection, ClusterWithoutAirIsNotSingular) {
   // Two closed regions that fill space between them only (air 0 never touches region 2): the
   // inner bubble 2 sits inside 1. Nested cubes via the cell complex: 3x3x3 with the centre 2.
-  std::vector<Label> cells(27, 1);
-  cells[13] = 2;
-  GeneratedScene s;
-  s.mesh = make_cell_complex(3, 3, 3, cells, 1.0, 2);
-  s.open_regions = {0};
-  s = prepared(std::move(s));
-  s.mesh.regions()[2].target_volume = 1.1;
-  FlowSettings fs;
-  fs.volume_iterations = 6;
-  correct_volumes(s.mesh, fs, 0.0);
-  EXPECT_NEAR(region_volumes(s.mesh)[2], 1.1, 1e-9);
-  EXPECT_NEAR(region_volumes(s.mesh)[1], 26.0, 1e-9);
+  // The system is singular but for the tiny diagonal shift: the factorisation and conjugate
+  // gradients must both find the targets.
+  for (VolumeSolver how : {VolumeSolver::Direct, VolumeSolver::Iterative}) {
+    std::vector<Label> cells(27, 1);
+    cells[13] = 2;
+    GeneratedScene s;
+    s.mesh = make_cell_complex(3, 3, 3, cells, 1.0, 2);
+    s.open_regions = {0};
+    s = prepared(std::move(s));
+    s.mesh.regions()[2].target_volume = 1.1;
+    FlowSettings fs;
+    fs.volume_iterations = 6;
+    fs.volume_solver = how;
+    correct_volumes(s.mesh, fs, 0.0);
+    EXPECT_NEAR(region_volumes(s.mesh)[2], 1.1, 1e-9) << static_cast<int>(how);
+    EXPECT_NEAR(region_volumes(s.mesh)[1], 26.0, 1e-9) << static_cast<int>(how);
+  }
 }
 
 /// A k × k × k lattice of closed unit cells in air, every target 0.5 % above or below the cell's
@@ -128,24 +133,6 @@ TEST(VolumeCorrection, IterativeAndDirectSolvesAgree) {
     EXPECT_EQ(results[1].position(v), results[2].position(v)) << "auto did not solve iteratively";
   }
   EXPECT_LT(worst, 1e-12);
-}
-
-TEST(VolumeCorrection, IterativeSolveOfAClusterWithoutAir) {
-  // The nested cubes' cluster has no air: its system is singular but for the tiny diagonal shift,
-  // and conjugate gradients must still find the targets.
-  std::vector<Label> cells(27, 1);
-  cells[13] = 2;
-  GeneratedScene s;
-  s.mesh = make_cell_complex(3, 3, 3, cells, 1.0, 2);
-  s.open_regions = {0};
-  s = prepared(std::move(s));
-  s.mesh.regions()[2].target_volume = 1.1;
-  FlowSettings fs;
-  fs.volume_iterations = 6;
-  fs.volume_solver = VolumeSolver::Iterative;
-  correct_volumes(s.mesh, fs, 0.0);
-  EXPECT_NEAR(region_volumes(s.mesh)[2], 1.1, 1e-9);
-  EXPECT_NEAR(region_volumes(s.mesh)[1], 26.0, 1e-9);
 }
 
 TEST(Flow, GravityAcceleratesTheCentreOfMassExactly) {
