@@ -87,12 +87,16 @@ std::int64_t cell_count(const std::array<std::int64_t, 3>& a, const std::array<s
   return (b[0] - a[0] + 1) * (b[1] - a[1] + 1) * (b[2] - a[2] + 1);
 }
 
+/// True if the closed boxes [alo, ahi] and [blo, bhi] share no point.
+bool boxes_apart(const Vec3& alo, const Vec3& ahi, const Vec3& blo, const Vec3& bhi) {
+  return (alo.array() > bhi.array()).any() || (ahi.array() < blo.array()).any();
+}
+
 /// Exact test of changed face `c` against a face that stays (corners `t` at `q`), after the
 /// closed boxes are found to meet.
 bool changed_meets(const ChangedFace& c, const Tri& t, const std::array<Vec3, 3>& q, const Vec3& lo,
                    const Vec3& hi) {
-  if ((lo.array() > c.hi.array()).any() || (hi.array() < c.lo.array()).any()) return false;
-  return triangles_intersect(c.v, c.p, t, q);
+  return !boxes_apart(lo, hi, c.lo, c.hi) && triangles_intersect(c.v, c.p, t, q);
 }
 
 /// True if a changed face meets a face that stays, or another changed face. A changed face is
@@ -184,18 +188,15 @@ bool crosses_other_films(const FoamMesh& mesh, const Preview& pv, const std::vec
       union_lo = union_lo.cwiseMin(changed[c].lo);
       union_hi = union_hi.cwiseMax(changed[c].hi);
     }
-    const auto apart = [](const Vec3& alo, const Vec3& ahi, const Vec3& blo, const Vec3& bhi) {
-      return (alo.array() > bhi.array()).any() || (ahi.array() < blo.array()).any();
-    };
     std::array<Vec3, 3> q;
     Vec3 lo, hi;
     for (const auto& [f, mask] : tests) {
       const Tri& t = mesh.tri(FaceId(f));
       corners(t, q, lo, hi);
-      if (apart(lo, hi, union_lo, union_hi)) continue;
+      if (boxes_apart(lo, hi, union_lo, union_hi)) continue;
       for (std::uint64_t m = mask; m != 0; m &= m - 1) {
         const auto c = static_cast<std::size_t>(std::countr_zero(m));
-        if (apart(lo, hi, box_lo[c], box_hi[c])) continue;
+        if (boxes_apart(lo, hi, box_lo[c], box_hi[c])) continue;
         if (triangles_intersect(changed[c].v, changed[c].p, t, q)) return true;
       }
     }
