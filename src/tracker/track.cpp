@@ -196,10 +196,25 @@ TrackerReport track(FoamMesh& mesh, const TrackerSettings& s) {
   }
   const double split_angle = s.split_angle_deg * std::numbers::pi / 180.0;
 
+  // The sizing field and the edge list of the mesh are rebuilt by a pass only if an operation
+  // has changed the mesh since they were last built (steady films mostly need no split, collapse
+  // or topology change, and then one build serves the split, collapse and flip passes).
+  std::int64_t other_changes = 0;  // changes the report does not count (separated vertices, regions)
+  const auto changes = [&] {
+    return rep.splits + rep.collapses + rep.smoothed + rep.merges + rep.pinches + rep.t1 + rep.flips + other_changes;
+  };
+  std::int64_t built_at = -1;
+  std::vector<double> size;
+  EdgeList edges;
+  const auto refresh = [&] {
+    if (built_at == changes()) return;
+    size = sizing_field(mesh, s);
+    edges = build_edges(mesh);
+    built_at = changes();
+  };
   // Splits: longest first (relative to the local target length).
   {
-    const std::vector<double> size = sizing_field(mesh, s);
-    const EdgeList edges = build_edges(mesh);
+    refresh();
     std::vector<Candidate> cand;
     for (Index e = 0; e < edges.size(); ++e) {
       const auto [a, b] = edges.ends[e];
@@ -227,8 +242,7 @@ TrackerReport track(FoamMesh& mesh, const TrackerSettings& s) {
   // steps 175 and 200, against 1.75-1.87 deg and none this way).
   const double keep_from = s.junction_edge_ratio < 1.0 ? 0.5 : 1.0;
   {
-    const std::vector<double> size = sizing_field(mesh, s);
-    const EdgeList edges = build_edges(mesh);
+    refresh();
     std::vector<Candidate> cand;
     for (Index e = 0; e < edges.size(); ++e) {
       const auto [a, b] = edges.ends[e];
@@ -308,13 +322,12 @@ TrackerReport track(FoamMesh& mesh, const TrackerSettings& s) {
   }
   if (s.topology_changes && rep.merges + rep.pinches + rep.t1 > 0) {
     // Junctions and components are re-derived after every topology change.
-    separate_singular_vertices(mesh, s.merge_distance, rules, &grid, &rep.events);
-    split_region_components(mesh, &rep.events);
+    other_changes += separate_singular_vertices(mesh, s.merge_distance, rules, &grid, &rep.events);
+    other_changes += split_region_components(mesh, &rep.events);
   }
   // Flips towards Delaunay (a refusal here is the common "already fine" case: not counted).
-  const std::vector<double> size = sizing_field(mesh, s);
+  refresh();
   if (s.flips) {
-    const EdgeList edges = build_edges(mesh);
     for (Index e = 0; e < edges.size(); ++e) {
       if (edges.valence(e) != 2) continue;
       const auto [a, b] = edges.ends[e];
