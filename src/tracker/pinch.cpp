@@ -3,6 +3,10 @@
 // condition), the film is cut there: each side of the waist closes in a tip vertex of its own, and
 // the two tips move apart. The regions inside and outside the tube become connected through the
 // gap.
+#include <tbb/blocked_range.h>
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/parallel_for.h>
+
 #include <algorithm>
 #include <functional>
 #include <map>
@@ -167,26 +171,136 @@ std::string cut_loop(FoamMesh& mesh, const Loop& loop, const PinchSettings& s,
   return apply_rewrite(mesh, r, relaxed, grid);
 }
 
-/// Every vertex's neighbours (ascending, as FoamMesh::vertex_neighbors gives them), in one table.
+/// Every vertex's neighbours (ascending, as FoamMesh::vertex_neighbors gives them), in one table
+/// (built in parallel: counted, then filled).
 struct NeighborTable {
   std::vector<std::size_t> start;
   std::vector<Index> list;
   explicit NeighborTable(const FoamMesh& mesh) { rebuild(mesh); }
   void rebuild(const FoamMesh& mesh) {
-    start.assign(1, 0);
-    list.clear();
-    for (Index v = 0; v < mesh.vertex_slots(); ++v) {
-      if (mesh.alive(VertexId(v))) {
-        for (VertexId w : mesh.vertex_neighbors(VertexId(v))) list.push_back(w.idx);
+    const Index nv = mesh.vertex_slots();
+    start.assign(static_cast<std::size_t>(nv) + 1, 0);
+    using Range = tbb::blocked_range<Index>;
+    tbb::parallel_for(Range(0, nv, kBlock), [&](const Range& r) {
+      for (Index v = r.begin(); v < r.end(); ++v) {
+        if (mesh.alive(VertexId(v))) start[static_cast<std::size_t>(v) + 1] = mesh.vertex_neighbors(VertexId(v)).size();
       }
-      start.push_back(list.size());
-    }
+    });
+    for (std::size_t k = 1; k < start.size(); ++k) start[k] += start[k - 1];
+    list.resize(start.back());
+    tbb::parallel_for(Range(0, nv, kBlock), [&](const Range& r) {
+      for (Index v = r.begin(); v < r.end(); ++v) {
+        if (!mesh.alive(VertexId(v))) continue;
+        std::size_t out = start[static_cast<std::size_t>(v)];
+        for (VertexId w : mesh.vertex_neighbors(VertexId(v))) list[out++] = w.idx;
+      }
+    });
   }
   [[nodiscard]] std::span<const Index> of(Index v) const {
     const auto k = static_cast<std::size_t>(v);
     return {list.data() + start[k], start[k + 1] - start[k]};
   }
+  static constexpr Index kBlock = 128;
 };
+
+/// The film pair of each free single-film vertex, else {-1, -1}.
+std::vector<FaceLabels> film_pairs(const FoamMesh& mesh) {
+  const Index nv = mesh.vertex_slots();
+  std::vector<FaceLabels> sheet(static_cast<std::size_t>(nv), FaceLabels{-1, -1});
+  tbb::parallel_for(tbb::blocked_range<Index>(0, nv, NeighborTable::kBlock), [&](const tbb::blocked_range<Index>& r) {
+    for (Index v = r.begin(); v < r.end(); ++v) {
+      FaceLabels pair;
+      if (mesh.alive(VertexId(v)) && !mesh.constrained(VertexId(v)) && same_sheet(mesh, v, pair)) {
+        sheet[static_cast<std::size_t>(v)] = pair;
+      }
+    }
+  });
+  return sheet;
+}
+
+/// The candidate waists through a: chordless cycles a-b-c (not a triangle) and a-b-c-d of free
+/// vertices of a's film whose other vertices all have higher indices, shorter than `cut_length`.
+/// near_a and near_b are stamps (one slot per vertex, never holding a before the call).
+void waists_through(const FoamMesh& mesh, const NeighborTable& neighbors, const std::vector<FaceLabels>& sheet,
+                    Index a, double cut_length, std::vector<Index>& near_a, std::vector<Index>& near_b,
+                    std::vector<Loop>& loops) {
+  loops.clear();
+  if (a >= static_cast<Index>(sheet.size()) || sheet[a].front < 0) return;
+  const FaceLabels pair = sheet[a];
+  const auto usable = [&](Index v) { return sheet[v] == pair; };
+  const auto len = [&](Index u, Index v) { return (mesh.position(VertexId(u)) - mesh.position(VertexId(v))).norm(); };
+  for (const Index w : neighbors.of(a)) near_a[w] = a;
+  for (const Index b : neighbors.of(a)) {
+    if (b <= a || !usable(b)) continue;
+    const double ab = len(a, b);
+    if (ab >= cut_length) continue;
+    bool b_marked = false;
+    for (const Index c : neighbors.of(b)) {
+      if (c <= a || c == b || !usable(c)) continue;
+      const double bc = len(b, c);
+      if (bc + ab >= cut_length) continue;
+      // However the loop closes, the way back from c to a is at least as long as the segment
+      // (the margin covers rounding): past the cut length here, no waist through a-b-c exists.
+      const double ca = len(c, a);
+      if (ab + bc + (1.0 - 1e-12) * ca >= cut_length) continue;
+      if (near_a[c] == a) {
+        bool is_face = false;
+        for (FaceId f : mesh.edge_faces(VertexId(a), VertexId(b))) {
+          const Tri& t = mesh.tri(f);
+          is_face = is_face || t[0] == c || t[1] == c || t[2] == c;
+        }
+        if (!is_face && b < c && ab + bc + ca < cut_length) loops.push_back({a, b, c});
+        continue;
+      }
+      for (const Index d : neighbors.of(c)) {
+        if (d <= a || d == b || b > d || near_a[d] != a) continue;
+        // The perimeter's partial sums only grow (rounding is monotone): past the cut length
+        // after three edges, the fourth cannot bring it back.
+        const double cd = len(c, d);
+        if (ab + bc + cd >= cut_length) continue;
+        if (!b_marked) {
+          for (const Index w : neighbors.of(b)) near_b[w] = b;
+          b_marked = true;
+        }
+        if (near_b[d] == b || !usable(d)) continue;
+        if (ab + bc + cd + len(d, a) < cut_length) loops.push_back({a, b, c, d});
+      }
+    }
+  }
+}
+
+/// Vertices with candidate waists, ascending, each with its waists.
+using Waists = std::vector<std::pair<Index, std::vector<Loop>>>;
+
+/// waists_through() for every vertex, in parallel (fixed blocks, gathered in order).
+Waists all_waists(const FoamMesh& mesh, const NeighborTable& neighbors, const std::vector<FaceLabels>& sheet,
+                  double cut_length) {
+  const Index nv = static_cast<Index>(sheet.size());
+  const Index blocks = (nv + NeighborTable::kBlock - 1) / NeighborTable::kBlock;
+  std::vector<Waists> found(static_cast<std::size_t>(blocks));
+  struct Scratch {
+    std::vector<Index> near_a, near_b;
+    std::vector<Loop> loops;
+  };
+  tbb::enumerable_thread_specific<Scratch> scratch;
+  tbb::parallel_for(Index(0), blocks, [&](Index blk) {
+    Scratch& sc = scratch.local();
+    if (sc.near_a.size() != static_cast<std::size_t>(nv)) {
+      sc.near_a.assign(static_cast<std::size_t>(nv), -1);
+      sc.near_b.assign(static_cast<std::size_t>(nv), -1);
+    }
+    const Index end = std::min(nv, (blk + 1) * NeighborTable::kBlock);
+    for (Index a = blk * NeighborTable::kBlock; a < end; ++a) {
+      waists_through(mesh, neighbors, sheet, a, cut_length, sc.near_a, sc.near_b, sc.loops);
+      if (!sc.loops.empty()) found[static_cast<std::size_t>(blk)].emplace_back(a, sc.loops);
+    }
+  });
+  Waists out;
+  for (Waists& w : found) {
+    for (auto& entry : w) out.push_back(std::move(entry));
+  }
+  return out;
+}
 
 }  // namespace
 
@@ -195,64 +309,25 @@ PinchReport pinch_necks(FoamMesh& mesh, const PinchSettings& s, const RewriteRul
   PinchReport rep;
   // The neighbour lists and film pairs of the current mesh: built once, and again after each cut.
   NeighborTable neighbors(mesh);
-  std::vector<FaceLabels> sheet;  // the film pair of each free single-film vertex, else {-1, -1}
-  const auto rebuild_sheets = [&] {
-    sheet.assign(mesh.vertex_slots(), FaceLabels{-1, -1});
-    for (Index v = 0; v < mesh.vertex_slots(); ++v) {
-      FaceLabels pair;
-      if (mesh.alive(VertexId(v)) && !mesh.constrained(VertexId(v)) && same_sheet(mesh, v, pair)) sheet[v] = pair;
-    }
-  };
-  rebuild_sheets();
-  // Adjacency to a and to b by stamps: near_a[v] == a when v is a neighbour of a (likewise b).
-  std::vector<Index> near_a(mesh.vertex_slots(), -1);
-  std::vector<Index> near_b(mesh.vertex_slots(), -1);
+  std::vector<FaceLabels> sheet = film_pairs(mesh);
+  // Until the first cut, every vertex's waists are those the parallel search found on the
+  // unchanged mesh; after it, they are searched vertex by vertex on the mesh as it then is.
+  const Waists found = all_waists(mesh, neighbors, sheet, s.cut_length);
+  std::size_t next_found = 0;
+  bool cut_any = false;
+  std::vector<Index> near_a, near_b;
+  std::vector<Loop> loops;
   for (Index a = 0; a < mesh.vertex_slots(); ++a) {
-    if (a >= static_cast<Index>(sheet.size()) || sheet[a].front < 0) continue;
-    const FaceLabels pair = sheet[a];
-    // Chordless cycles a-b-c (not a triangle) and a-b-c-d through a, of free vertices of the
-    // same film, shorter than the cut length: candidate waists.
-    const auto usable = [&](Index v) { return sheet[v] == pair; };
-    const auto len = [&](Index u, Index v) { return (mesh.position(VertexId(u)) - mesh.position(VertexId(v))).norm(); };
-    for (const Index w : neighbors.of(a)) near_a[w] = a;
-    std::vector<Loop> loops;
-    for (const Index b : neighbors.of(a)) {
-      if (b <= a || !usable(b)) continue;
-      const double ab = len(a, b);
-      if (ab >= s.cut_length) continue;
-      bool b_marked = false;
-      for (const Index c : neighbors.of(b)) {
-        if (c <= a || c == b || !usable(c)) continue;
-        const double bc = len(b, c);
-        if (bc + ab >= s.cut_length) continue;
-        // However the loop closes, the way back from c to a is at least as long as the segment
-        // (the margin covers rounding): past the cut length here, no waist through a-b-c exists.
-        const double ca = len(c, a);
-        if (ab + bc + (1.0 - 1e-12) * ca >= s.cut_length) continue;
-        if (near_a[c] == a) {
-          bool is_face = false;
-          for (FaceId f : mesh.edge_faces(VertexId(a), VertexId(b))) {
-            const Tri& t = mesh.tri(f);
-            is_face = is_face || t[0] == c || t[1] == c || t[2] == c;
-          }
-          if (!is_face && b < c && ab + bc + ca < s.cut_length) loops.push_back({a, b, c});
-          continue;
-        }
-        for (const Index d : neighbors.of(c)) {
-          if (d <= a || d == b || b > d || near_a[d] != a) continue;
-          // The perimeter's partial sums only grow (rounding is monotone): past the cut length
-          // after three edges, the fourth cannot bring it back.
-          const double cd = len(c, d);
-          if (ab + bc + cd >= s.cut_length) continue;
-          if (!b_marked) {
-            for (const Index w : neighbors.of(b)) near_b[w] = b;
-            b_marked = true;
-          }
-          if (near_b[d] == b || !usable(d)) continue;
-          if (ab + bc + cd + len(d, a) < s.cut_length) loops.push_back({a, b, c, d});
-        }
-      }
+    if (!cut_any) {
+      if (next_found == found.size()) break;
+      if (found[next_found].first != a) continue;
+      loops = found[next_found++].second;
+    } else {
+      waists_through(mesh, neighbors, sheet, a, s.cut_length, near_a, near_b, loops);
     }
+    if (loops.empty()) continue;
+    const FaceLabels pair = sheet[a];
+    const auto len = [&](Index u, Index v) { return (mesh.position(VertexId(u)) - mesh.position(VertexId(v))).norm(); };
     for (const Loop& loop : loops) {
       double perimeter = 0;
       for (std::size_t k = 0; k < loop.size(); ++k) perimeter += len(loop[k], loop[(k + 1) % loop.size()]);
@@ -266,9 +341,10 @@ PinchReport pinch_necks(FoamMesh& mesh, const PinchSettings& s, const RewriteRul
           log->push_back(os.str());
         }
         neighbors.rebuild(mesh);
-        rebuild_sheets();
+        sheet = film_pairs(mesh);
         near_a.assign(mesh.vertex_slots(), -1);
         near_b.assign(mesh.vertex_slots(), -1);
+        cut_any = true;
         break;  // the waist's vertices are gone
       }
       if (why != kNotANeck) {
