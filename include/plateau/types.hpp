@@ -14,6 +14,11 @@ namespace plateau {
 
 using Vec3 = Eigen::Vector3d;
 using Index = std::int32_t;
+
+/// Elements per task at least in the parallel loops whose result does not depend on how the range
+/// is split (per-element maps): fine enough that two threads share a mesh of a thousand
+/// vertices, coarse enough that a task's work dwarfs its scheduling.
+inline constexpr Index kParallelGrain = 256;
 /// A region label: a small non-negative integer naming a connected volume of air.
 using Label = std::int32_t;
 

@@ -209,7 +209,7 @@ StepReport flow_step(FoamMesh& mesh, const FlowSettings& s, const std::function<
       slowed.assign(nv, 0);
     }
     if (s.limiter || s.exact_check) before.assign(pos.begin(), pos.end());
-    tbb::parallel_for(tbb::blocked_range<Index>(0, nv, 2048), [&](const tbb::blocked_range<Index>& r) {
+    tbb::parallel_for(tbb::blocked_range<Index>(0, nv, kParallelGrain), [&](const tbb::blocked_range<Index>& r) {
       for (Index v = r.begin(); v < r.end(); ++v) {
         if (!mesh.alive(VertexId(v))) continue;
         if (!mesh.constrained(VertexId(v)) && mass[v] > 0) {

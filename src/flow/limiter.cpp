@@ -400,7 +400,7 @@ LimiterReport limit_displacements(FoamMesh& mesh, std::span<const Vec3> before, 
   kept_in_use = true;
   std::vector<Vec3>& disp = ws.disp;
   disp.resize(nv);
-  tbb::parallel_for(tbb::blocked_range<Index>(0, nv, 4096), [&](const tbb::blocked_range<Index>& r) {
+  tbb::parallel_for(tbb::blocked_range<Index>(0, nv, kParallelGrain), [&](const tbb::blocked_range<Index>& r) {
     for (Index v = r.begin(); v != r.end(); ++v) {
       disp[v] = mesh.alive(VertexId(v)) ? Vec3(pos[v] - before[v]) : Vec3::Zero();
     }
@@ -415,7 +415,7 @@ LimiterReport limit_displacements(FoamMesh& mesh, std::span<const Vec3> before, 
   boxes.resize(nf);
   faces.resize(nf);
   using Range = tbb::blocked_range<std::size_t>;
-  tbb::parallel_for(Range(0, live.size(), 1024), [&](const Range& r) {
+  tbb::parallel_for(Range(0, live.size(), kParallelGrain), [&](const Range& r) {
     for (std::size_t i = r.begin(); i != r.end(); ++i) {
       const Index f = live[i];
       const Tri& t = tris[f];

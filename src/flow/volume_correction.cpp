@@ -203,9 +203,6 @@ struct GradientScratch {
   std::vector<std::pair<Index, Vec3>> flat;
 };
 
-/// Vertices per task of the parallel loops below (fixed, so that nothing depends on the threads).
-constexpr Index kVertexGrain = 2048;
-
 /// Fills s.offset and s.flat: per-vertex volume gradients ∂V_r/∂x_i = (1/3) Σ ± A_f n̂_f over the
 /// faces of i bounding r (+ when r is the face's back), for every closed region r (row[r] >= 0)
 /// at every free vertex with positive mass.
@@ -222,7 +219,7 @@ void vertex_volume_gradients(const FoamMesh& mesh, const std::vector<Index>& row
     return mesh.alive(VertexId(v)) && !mesh.constrained(VertexId(v)) && mass[static_cast<std::size_t>(v)] > 0;
   };
   s.face_share.resize(static_cast<std::size_t>(nf));
-  tbb::parallel_for(tbb::blocked_range<Index>(0, nf, 2 * kVertexGrain), [&](const tbb::blocked_range<Index>& r) {
+  tbb::parallel_for(tbb::blocked_range<Index>(0, nf, kParallelGrain), [&](const tbb::blocked_range<Index>& r) {
     for (Index f = r.begin(); f < r.end(); ++f) {
       if (!mesh.alive(FaceId(f))) continue;
       const Tri& t = tris[static_cast<std::size_t>(f)];
@@ -235,7 +232,7 @@ void vertex_volume_gradients(const FoamMesh& mesh, const std::vector<Index>& row
   // first pass of a call, kept for the others.
   if (s.offset.size() != static_cast<std::size_t>(nv) + 1) {
     s.offset.assign(static_cast<std::size_t>(nv) + 1, 0);
-    tbb::parallel_for(tbb::blocked_range<Index>(0, nv, kVertexGrain), [&](const tbb::blocked_range<Index>& r) {
+    tbb::parallel_for(tbb::blocked_range<Index>(0, nv, kParallelGrain), [&](const tbb::blocked_range<Index>& r) {
       std::vector<Index> seen;
       for (Index v = r.begin(); v < r.end(); ++v) {
         if (!used(v)) continue;
@@ -252,7 +249,7 @@ void vertex_volume_gradients(const FoamMesh& mesh, const std::vector<Index>& row
     for (Index v = 0; v < nv; ++v) s.offset[static_cast<std::size_t>(v) + 1] += s.offset[static_cast<std::size_t>(v)];
   }
   s.flat.resize(static_cast<std::size_t>(s.offset[static_cast<std::size_t>(nv)]));
-  tbb::parallel_for(tbb::blocked_range<Index>(0, nv, kVertexGrain), [&](const tbb::blocked_range<Index>& r) {
+  tbb::parallel_for(tbb::blocked_range<Index>(0, nv, kParallelGrain), [&](const tbb::blocked_range<Index>& r) {
     for (Index v = r.begin(); v < r.end(); ++v) {
       const auto first = s.flat.begin() + s.offset[static_cast<std::size_t>(v)];
       auto end = first;
@@ -311,7 +308,7 @@ void gradient_correction(const FoamMesh& mesh, const std::vector<double>& vols, 
   }
   for (std::size_t t = 0; t < trip.size(); ++t) trip[t] = {trip[t].row(), trip[t].col(), value[t]};
   const Eigen::VectorXd lambda = solve_region_system(mesh, closed, vols, trip, how);
-  tbb::parallel_for(tbb::blocked_range<Index>(0, nv, kVertexGrain), [&](const tbb::blocked_range<Index>& r) {
+  tbb::parallel_for(tbb::blocked_range<Index>(0, nv, kParallelGrain), [&](const tbb::blocked_range<Index>& r) {
     for (Index v = r.begin(); v < r.end(); ++v) {
       const auto b = static_cast<std::size_t>(offset[static_cast<std::size_t>(v)]);
       const auto e = static_cast<std::size_t>(offset[static_cast<std::size_t>(v) + 1]);
@@ -389,7 +386,7 @@ double correct_volumes(FoamMesh& mesh, const FlowSettings& settings, double dt) 
     }
     auto pos = mesh.positions();
     auto vel = mesh.velocities();
-    tbb::parallel_for(tbb::blocked_range<Index>(0, nv, kVertexGrain), [&](const tbb::blocked_range<Index>& r) {
+    tbb::parallel_for(tbb::blocked_range<Index>(0, nv, kParallelGrain), [&](const tbb::blocked_range<Index>& r) {
       for (Index v = r.begin(); v < r.end(); ++v) {
         if (!mesh.alive(VertexId(v)) || mesh.constrained(VertexId(v))) continue;
         pos[v] += disp[v];

@@ -65,7 +65,7 @@ std::vector<Vec3> area_gradient(const FoamMesh& mesh) {
   std::vector<Vec3> grad(static_cast<std::size_t>(nv), Vec3::Zero());
   const auto pos = mesh.positions();
   const auto tris = mesh.triangles();
-  tbb::parallel_for(tbb::blocked_range<Index>(0, nv, 1024), [&](const tbb::blocked_range<Index>& r) {
+  tbb::parallel_for(tbb::blocked_range<Index>(0, nv, kParallelGrain), [&](const tbb::blocked_range<Index>& r) {
     for (Index v = r.begin(); v < r.end(); ++v) {
       if (!mesh.alive(VertexId(v))) continue;
       Vec3 g = Vec3::Zero();
@@ -110,7 +110,7 @@ std::vector<double> lumped_masses(const FoamMesh& mesh) {
   std::vector<double> m(static_cast<std::size_t>(nv), 0.0);
   const auto pos = mesh.positions();
   const auto tris = mesh.triangles();
-  tbb::parallel_for(tbb::blocked_range<Index>(0, nv, 1024), [&](const tbb::blocked_range<Index>& r) {
+  tbb::parallel_for(tbb::blocked_range<Index>(0, nv, kParallelGrain), [&](const tbb::blocked_range<Index>& r) {
     for (Index v = r.begin(); v < r.end(); ++v) {
       if (!mesh.alive(VertexId(v))) continue;
       double s = 0;

@@ -160,7 +160,7 @@ void CornerGrid::rebuild(std::span<const Box> boxes, std::span<const Index> item
   rest_.assign(items.begin(), items.end());
   while (!rest_.empty()) {
     extent_.resize(rest_.size());
-    tbb::parallel_for(Range(0, rest_.size(), 8192), [&](const Range& r) {
+    tbb::parallel_for(Range(0, rest_.size(), kParallelGrain), [&](const Range& r) {
       for (std::size_t e = r.begin(); e != r.end(); ++e) {
         extent_[e] = (boxes[rest_[e]].hi - boxes[rest_[e]].lo).maxCoeff();
       }
@@ -187,7 +187,7 @@ void CornerGrid::rebuild(std::span<const Box> boxes, std::span<const Index> item
     // Boxes too wide for this level get the largest key: sorted last, they are the next level's.
     constexpr std::uint64_t kWider = ~std::uint64_t{0};
     entries_.resize(rest_.size());
-    tbb::parallel_for(Range(0, rest_.size(), 4096), [&](const Range& r) {
+    tbb::parallel_for(Range(0, rest_.size(), kParallelGrain), [&](const Range& r) {
       for (std::size_t e = r.begin(); e != r.end(); ++e) {
         const Vec3& c = boxes[rest_[e]].lo;
         entries_[e].item = rest_[e];
@@ -212,7 +212,7 @@ void CornerGrid::rebuild(std::span<const Box> boxes, std::span<const Index> item
     }
     level.items.resize(fits);
     level.boxes.resize(fits);
-    tbb::parallel_for(Range(0, fits, 4096), [&](const Range& r) {
+    tbb::parallel_for(Range(0, fits, kParallelGrain), [&](const Range& r) {
       for (std::size_t e = r.begin(); e != r.end(); ++e) {
         level.items[e] = entries_[e].item;
         level.boxes[e] = boxes[entries_[e].item];

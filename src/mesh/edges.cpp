@@ -36,7 +36,7 @@ EdgeList build_edges(const FoamMesh& mesh) {
   const Index nv = mesh.vertex_slots();
   const auto tris = mesh.triangles();
   using Range = tbb::blocked_range<Index>;
-  constexpr Index kGrain = 2048;
+  constexpr Index kGrain = kParallelGrain;
   std::vector<Index> edge_start(static_cast<std::size_t>(nv) + 1, 0);
   std::vector<Index> face_start(static_cast<std::size_t>(nv) + 1, 0);
   tbb::parallel_for(Range(0, nv, kGrain), [&](const Range& r) {

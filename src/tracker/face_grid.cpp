@@ -22,7 +22,7 @@ FaceGrid::FaceGrid(const FoamMesh& mesh, double cell) : cell_(cell > 0 ? cell : 
   ranges_.assign(nf, Range{});
   // Cell ranges of the live faces.
   using Span = tbb::blocked_range<std::size_t>;
-  tbb::parallel_for(Span(0, nf, 4096), [&](const Span& r) {
+  tbb::parallel_for(Span(0, nf, kParallelGrain), [&](const Span& r) {
     for (std::size_t f = r.begin(); f != r.end(); ++f) {
       if (!mesh.alive(FaceId(static_cast<Index>(f)))) continue;
       const auto [a, b] = cells_of_face(mesh, static_cast<Index>(f));

@@ -290,7 +290,7 @@ MergeReport merge_sheets(FoamMesh& mesh, const MergeSettings& s, const RewriteRu
     // A merge starts only where some vertex is within the merge distance: that is looked for
     // first, in parallel and with the smaller search radius (most steps have no contact at all).
     std::atomic<bool> triggered = false;
-    tbb::parallel_for(tbb::blocked_range<Index>(0, mesh.vertex_slots(), 512), [&](const tbb::blocked_range<Index>& r) {
+    tbb::parallel_for(tbb::blocked_range<Index>(0, mesh.vertex_slots(), kParallelGrain), [&](const tbb::blocked_range<Index>& r) {
       for (Index v = r.begin(); v < r.end() && !triggered.load(std::memory_order_relaxed); ++v) {
         if (!mesh.alive(VertexId(v)) || hops[v] < s.feature_rings) continue;
         if (has_contact(mesh, v, s.merge_distance, s, *grid)) triggered = true;

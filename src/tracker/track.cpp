@@ -125,7 +125,7 @@ std::vector<double> sizing_field(const FoamMesh& mesh, const TrackerSettings& s)
   std::priority_queue<Item, std::vector<Item>, std::greater<>> queue;
   // Junction vertices (three regions or more) are the sources; found in parallel.
   std::vector<std::uint8_t> junction(static_cast<std::size_t>(nv), 0);
-  tbb::parallel_for(tbb::blocked_range<Index>(0, nv, 1024), [&](const tbb::blocked_range<Index>& r) {
+  tbb::parallel_for(tbb::blocked_range<Index>(0, nv, kParallelGrain), [&](const tbb::blocked_range<Index>& r) {
     for (Index v = r.begin(); v < r.end(); ++v) {
       junction[static_cast<std::size_t>(v)] = mesh.alive(VertexId(v)) && vertex_regions(mesh, VertexId(v)).size() >= 3;
     }
