@@ -172,29 +172,38 @@ std::string cut_loop(FoamMesh& mesh, const Loop& loop, const PinchSettings& s,
 }
 
 /// Every vertex's neighbours (ascending, as FoamMesh::vertex_neighbors gives them), in one table
-/// (built in parallel: counted, then filled).
+/// (fixed blocks of vertices built in parallel).
 struct NeighborTable {
   std::vector<std::size_t> start;
   std::vector<Index> list;
   explicit NeighborTable(const FoamMesh& mesh) { rebuild(mesh); }
   void rebuild(const FoamMesh& mesh) {
+    // Fixed blocks of vertices gather their lists in parallel; the blocks are then laid end to end.
     const Index nv = mesh.vertex_slots();
+    const Index blocks = (nv + kBlock - 1) / kBlock;
+    std::vector<std::vector<Index>> part(static_cast<std::size_t>(blocks));
     start.assign(static_cast<std::size_t>(nv) + 1, 0);
-    using Range = tbb::blocked_range<Index>;
-    tbb::parallel_for(Range(0, nv, kBlock), [&](const Range& r) {
-      for (Index v = r.begin(); v < r.end(); ++v) {
-        if (mesh.alive(VertexId(v))) start[static_cast<std::size_t>(v) + 1] = mesh.vertex_neighbors(VertexId(v)).size();
+    tbb::parallel_for(Index(0), blocks, [&](Index blk) {
+      std::vector<Index>& out = part[static_cast<std::size_t>(blk)];
+      const Index end = std::min(nv, (blk + 1) * kBlock);
+      for (Index v = blk * kBlock; v < end; ++v) {
+        const std::size_t first = out.size();
+        if (mesh.alive(VertexId(v))) {
+          for (Index f : mesh.vertex_faces(VertexId(v))) {
+            for (Index w : mesh.tri(FaceId(f))) {
+              if (w != v) out.push_back(w);
+            }
+          }
+          std::sort(out.begin() + static_cast<std::ptrdiff_t>(first), out.end());
+          out.erase(std::unique(out.begin() + static_cast<std::ptrdiff_t>(first), out.end()), out.end());
+        }
+        start[static_cast<std::size_t>(v) + 1] = out.size() - first;
       }
     });
     for (std::size_t k = 1; k < start.size(); ++k) start[k] += start[k - 1];
-    list.resize(start.back());
-    tbb::parallel_for(Range(0, nv, kBlock), [&](const Range& r) {
-      for (Index v = r.begin(); v < r.end(); ++v) {
-        if (!mesh.alive(VertexId(v))) continue;
-        std::size_t out = start[static_cast<std::size_t>(v)];
-        for (VertexId w : mesh.vertex_neighbors(VertexId(v))) list[out++] = w.idx;
-      }
-    });
+    list.clear();
+    list.reserve(start.back());
+    for (const std::vector<Index>& p : part) list.insert(list.end(), p.begin(), p.end());
   }
   [[nodiscard]] std::span<const Index> of(Index v) const {
     const auto k = static_cast<std::size_t>(v);

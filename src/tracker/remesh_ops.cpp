@@ -253,9 +253,11 @@ bool has_edge(const FoamMesh& mesh, Index a, Index b) {
   return false;
 }
 
-std::string flip_edge(FoamMesh& mesh, Index a, Index b, const RewriteRules& rules, FaceGrid* grid) {
+std::string flip_proposal(const FoamMesh& mesh, Index a, Index b, FlipProposal& out) {
   // The faces of ab, ascending, gathered without allocating (most edges are looked at only to
   // find them Delaunay already).
+  out.c = -1;
+  out.d = -1;
   FaceId faces[2];
   int count = 0;
   for (Index f : mesh.vertex_faces(VertexId(a))) {
@@ -274,6 +276,8 @@ std::string flip_edge(FoamMesh& mesh, Index a, Index b, const RewriteRules& rule
   if (mesh.vertex_faces(VertexId(a)).size() <= 3 || mesh.vertex_faces(VertexId(b)).size() <= 3) return "an endpoint would be left with too few faces";
   const Index c = opposite_vertex(mesh.tri(f1), a, b);
   const Index d = opposite_vertex(mesh.tri(f2), a, b);
+  out.c = c;
+  out.d = d;
   if (c == d) return "degenerate pair";
   if (has_edge(mesh, c, d)) return "the flipped edge exists already";
   const Vec3& pa = mesh.position(VertexId(a));
@@ -287,11 +291,22 @@ std::string flip_edge(FoamMesh& mesh, Index a, Index b, const RewriteRules& rule
   if (certainly_delaunay(pa, pb, pc, pd) || angle_at(pc, pa, pb) + angle_at(pd, pa, pb) <= std::numbers::pi + 1e-9) {
     return "already Delaunay";
   }
+  out.f1 = f1;
+  out.f2 = f2;
+  return {};
+}
+
+std::string flip_edge(FoamMesh& mesh, Index a, Index b, const RewriteRules& rules, FaceGrid* grid,
+                      FlipProposal* flipped) {
+  FlipProposal p;
+  if (std::string why = flip_proposal(mesh, a, b, p); !why.empty()) return why;
   Rewrite r;
-  r.remove_faces = {f1.idx, f2.idx};
-  r.add_faces.push_back({{a, d, c}, mesh.labels(f1), f1.idx});
-  r.add_faces.push_back({{d, b, c}, mesh.labels(f1), f1.idx});
-  return apply_rewrite(mesh, r, rules, grid);
+  r.remove_faces = {p.f1.idx, p.f2.idx};
+  r.add_faces.push_back({{a, p.d, p.c}, mesh.labels(p.f1), p.f1.idx});
+  r.add_faces.push_back({{p.d, b, p.c}, mesh.labels(p.f1), p.f1.idx});
+  std::string why = apply_rewrite(mesh, r, rules, grid);
+  if (why.empty() && flipped) *flipped = p;
+  return why;
 }
 
 std::string smooth_vertex(FoamMesh& mesh, Index v, double weight, const RewriteRules& rules, FaceGrid* grid) {

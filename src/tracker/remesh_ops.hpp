@@ -37,8 +37,23 @@ std::string apply_rewrite(FoamMesh& mesh, const Rewrite& r, const RewriteRules& 
 std::string collapse_edge(FoamMesh& mesh, Index a, Index b, const RewriteRules& rules, FaceGrid* grid,
                           double t1_length = 0, Index* t1_vertex = nullptr, double t1_keep_from = 0.5);
 
+/// The flip flip_edge() would propose for edge ab: its faces and their apices (c on f1's side).
+struct FlipProposal {
+  FaceId f1;
+  FaceId f2;
+  Index c = -1;  ///< -1 when the edge was turned down before its apices were looked at
+  Index d = -1;
+};
+
+/// Why edge ab is not worth flipping (not a manifold edge of one film, too curved, Delaunay
+/// already, ...), or empty with `out` filled in. Reads the faces of ab, the face counts of a and b,
+/// whether c and d are joined, and the four positions only; the rewrite checks come after.
+std::string flip_proposal(const FoamMesh& mesh, Index a, Index b, FlipProposal& out);
+
 /// Flip a manifold edge whose two faces have the same labels, if that makes the pair Delaunay.
-std::string flip_edge(FoamMesh& mesh, Index a, Index b, const RewriteRules& rules, FaceGrid* grid);
+/// `flipped` (if given) receives the proposal that was carried out.
+std::string flip_edge(FoamMesh& mesh, Index a, Index b, const RewriteRules& rules, FaceGrid* grid,
+                      FlipProposal* flipped = nullptr);
 
 /// Move a free vertex part of the way to the centroid of its neighbours, tangentially (manifold
 /// vertices: in the tangent plane; Plateau-border vertices: along the border). Quad and constrained

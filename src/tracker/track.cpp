@@ -328,11 +328,36 @@ TrackerReport track(FoamMesh& mesh, const TrackerSettings& s) {
   // Flips towards Delaunay (a refusal here is the common "already fine" case: not counted).
   refresh();
   if (s.flips) {
-    for (Index e = 0; e < edges.size(); ++e) {
+    // Most edges are turned down by flip_proposal() (Delaunay already): that is found for every
+    // edge at once, in parallel, on the mesh before the pass. An answer stands until a flip
+    // touches a, b, c or d (what it reads that flips change: the faces of ab, the face counts of
+    // a and b, whether c and d are joined); then, and for every proposal, flip_edge() decides.
+    const Index ne = edges.size();
+    std::vector<FlipProposal> proposal(static_cast<std::size_t>(ne));
+    std::vector<std::uint8_t> proposes(static_cast<std::size_t>(ne), 0);
+    tbb::parallel_for(tbb::blocked_range<Index>(0, ne, kParallelGrain), [&](const tbb::blocked_range<Index>& r) {
+      for (Index e = r.begin(); e < r.end(); ++e) {
+        if (edges.valence(e) != 2) continue;
+        const auto [a, b] = edges.ends[e];
+        if (!mesh.alive(VertexId(a)) || !mesh.alive(VertexId(b))) continue;
+        proposes[static_cast<std::size_t>(e)] = flip_proposal(mesh, a, b, proposal[static_cast<std::size_t>(e)]).empty();
+      }
+    });
+    std::vector<std::uint8_t> touched(static_cast<std::size_t>(mesh.vertex_slots()), 0);
+    const auto untouched = [&](Index v) { return v < 0 || !touched[static_cast<std::size_t>(v)]; };
+    for (Index e = 0; e < ne; ++e) {
       if (edges.valence(e) != 2) continue;
       const auto [a, b] = edges.ends[e];
       if (!mesh.alive(VertexId(a)) || !mesh.alive(VertexId(b))) continue;
-      if (flip_edge(mesh, a, b, local(size_at(size, a, b)), &grid).empty()) ++rep.flips;
+      const FlipProposal& p = proposal[static_cast<std::size_t>(e)];
+      if (!proposes[static_cast<std::size_t>(e)] && untouched(a) && untouched(b) && untouched(p.c) && untouched(p.d)) {
+        continue;
+      }
+      FlipProposal done;
+      if (flip_edge(mesh, a, b, local(size_at(size, a, b)), &grid, &done).empty()) {
+        ++rep.flips;
+        for (const Index v : {a, b, done.c, done.d}) touched[static_cast<std::size_t>(v)] = 1;
+      }
     }
   }
   if (s.smoothing) {
