@@ -287,7 +287,8 @@ std::string flip_proposal(const FoamMesh& mesh, Index a, Index b, FlipProposal& 
   // Flip only nearly planar pairs that violate the Delaunay condition.
   const Vec3 n1 = triangle_area_normal(pa, pb, pc).normalized();
   const Vec3 n2 = triangle_area_normal(pb, pa, pd).normalized();
-  if (n1.dot(n2) < std::cos(20 * kDeg)) return "too curved to flip";
+  static const double flat_enough = std::cos(20 * kDeg);
+  if (n1.dot(n2) < flat_enough) return "too curved to flip";
   if (certainly_delaunay(pa, pb, pc, pd) || angle_at(pc, pa, pb) + angle_at(pd, pa, pb) <= std::numbers::pi + 1e-9) {
     return "already Delaunay";
   }

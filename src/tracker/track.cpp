@@ -73,24 +73,38 @@ double edge_len(const FoamMesh& mesh, Index a, Index b) {
   return (mesh.position(VertexId(a)) - mesh.position(VertexId(b))).norm();
 }
 
-/// Largest angle of the faces of edge (a, b) that sits opposite the edge.
-double max_opposite_angle(const FoamMesh& mesh, Index a, Index b, std::span<const Index> faces) {
-  double worst = 0;
+/// True if some face of edge (a, b) has an angle above `limit` (rad, in [0, π]) opposite the
+/// edge, as atan2(|u × w|, u · w) > limit says. With r = |u| |w|, q = |u × w| cos(limit) -
+/// (u · w) sin(limit) is r sin(θ - limit): where |q| exceeds 1e-9 r the angle is that far from
+/// the limit, well beyond the rounding of q or of the arctangent, and the sign of q answers.
+/// Closer than that, the arctangent does.
+bool opposite_angle_above(const FoamMesh& mesh, Index a, Index b, std::span<const Index> faces, double limit,
+                          double cos_limit, double sin_limit) {
   for (Index f : faces) {
     const Index c = opposite_vertex(mesh.tri(FaceId(f)), a, b);
     const Vec3 u = mesh.position(VertexId(a)) - mesh.position(VertexId(c));
     const Vec3 w = mesh.position(VertexId(b)) - mesh.position(VertexId(c));
-    worst = std::max(worst, std::atan2(u.cross(w).norm(), u.dot(w)));
+    const double sine = u.cross(w).norm();
+    const double cosine = u.dot(w);
+    const double q = sine * cos_limit - cosine * sin_limit;
+    const double margin = 1e-9 * (sine + std::abs(cosine));  // at least 1e-9 r
+    if (q > margin) return true;
+    if (q < -margin) continue;
+    if (std::atan2(sine, cosine) > limit) return true;
   }
-  return worst;
+  return false;
 }
 
-/// True if the smallest angle of the triangles at v (π if there is none) is below `limit` (rad).
-/// The arctangent of a corner is evaluated only where comparing its tangent with tan(limit) is
-/// too close to call.
-bool has_angle_below(const FoamMesh& mesh, Index v, double limit) {
+/// tan(limit) for has_angle_below(), 0 unless the limit is acute.
+double tan_if_acute(double limit) {
+  return limit > 0 && limit < 0.5 * std::numbers::pi ? std::tan(limit) : 0.0;
+}
+
+/// True if the smallest angle of the triangles at v (π if there is none) is below `limit` (rad);
+/// t = tan_if_acute(limit). The arctangent of a corner is evaluated only where comparing its
+/// tangent with tan(limit) is too close to call.
+bool has_angle_below(const FoamMesh& mesh, Index v, double limit, double t) {
   const bool acute = limit > 0 && limit < 0.5 * std::numbers::pi;
-  const double t = acute ? std::tan(limit) : 0.0;
   for (Index f : mesh.vertex_faces(VertexId(v))) {
     const Tri& tri = mesh.tri(FaceId(f));
     for (int k = 0; k < 3; ++k) {
@@ -195,6 +209,8 @@ TrackerReport track(FoamMesh& mesh, const TrackerSettings& s) {
     rep.merges += mr.merges;
   }
   const double split_angle = s.split_angle_deg * std::numbers::pi / 180.0;
+  const double cos_split = std::cos(split_angle);
+  const double sin_split = std::sin(split_angle);
 
   // The sizing field and the edge list of the mesh are rebuilt by a pass only if an operation
   // has changed the mesh since they were last built (steady films mostly need no split, collapse
@@ -220,7 +236,8 @@ TrackerReport track(FoamMesh& mesh, const TrackerSettings& s) {
       const auto [a, b] = edges.ends[e];
       const double len = edge_len(mesh, a, b);
       const double target = std::min(size[a], size[b]);
-      if (len > s.max_edge_ratio * target || max_opposite_angle(mesh, a, b, edges.faces_of(e)) > split_angle) {
+      if (len > s.max_edge_ratio * target ||
+          opposite_angle_above(mesh, a, b, edges.faces_of(e), split_angle, cos_split, sin_split)) {
         cand.push_back({-len / target, a, b});
       }
     }
@@ -363,9 +380,10 @@ TrackerReport track(FoamMesh& mesh, const TrackerSettings& s) {
   if (s.smoothing) {
     // Smooth only where the mesh needs it: vertices with a poorly shaped incident triangle.
     const double smooth_below = s.smoothing_angle_deg * std::numbers::pi / 180.0;
+    const double tan_below = tan_if_acute(smooth_below);
     for (Index v = 0; v < mesh.vertex_slots(); ++v) {
       if (!mesh.alive(VertexId(v)) || mesh.constrained(VertexId(v))) continue;
-      if (!has_angle_below(mesh, v, smooth_below)) continue;
+      if (!has_angle_below(mesh, v, smooth_below, tan_below)) continue;
       if (smooth_vertex(mesh, v, s.smoothing_weight, local(size_at(size, v, v)), &grid).empty()) ++rep.smoothed;
     }
   }
