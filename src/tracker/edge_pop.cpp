@@ -190,8 +190,10 @@ std::string pop_edge(FoamMesh& mesh, Index a, Index b, const PopOptions& options
 }
 
 int pop_edges(FoamMesh& mesh, const PopOptions& options, const RewriteRules& rules, FaceGrid* grid,
-              std::vector<std::string>* log, std::map<std::string, std::int64_t>* refusals) {
-  const EdgeList edges = build_edges(mesh);
+              std::vector<std::string>* log, std::map<std::string, std::int64_t>* refusals,
+              const EdgeList* edges_now) {
+  const EdgeList built = edges_now ? EdgeList{} : build_edges(mesh);
+  const EdgeList& edges = edges_now ? *edges_now : built;
   int pops = 0;
   for (Index e = 0; e < edges.size(); ++e) {
     const auto [a, b] = edges.ends[e];

@@ -14,6 +14,8 @@
 
 namespace plateau {
 
+struct EdgeList;
+
 class FoamMesh;
 class FaceGrid;
 
@@ -175,9 +177,11 @@ std::string pop_edge(FoamMesh& mesh, Index a, Index b, const PopOptions& options
 
 /// One pass over the edges that exist when it starts, in (a, b) order: pops every candidate it
 /// can. The tracker calls it once vertex pops are quiet, for the four-film edges they leave.
-/// Returns the number of pops; `log` and `refusals` as for pop_vertices().
+/// Returns the number of pops; `log` and `refusals` as for pop_vertices(). `edges_now`, if given,
+/// must be build_edges() of the mesh as it is (it is built otherwise).
 int pop_edges(FoamMesh& mesh, const PopOptions& options, const RewriteRules& rules, FaceGrid* grid,
-              std::vector<std::string>* log = nullptr, std::map<std::string, std::int64_t>* refusals = nullptr);
+              std::vector<std::string>* log = nullptr, std::map<std::string, std::int64_t>* refusals = nullptr,
+              const EdgeList* edges_now = nullptr);
 
 // ---- singular vertices (singular.cpp) --------------------------------------------------
 

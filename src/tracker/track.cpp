@@ -325,7 +325,9 @@ TrackerReport track(FoamMesh& mesh, const TrackerSettings& s) {
       int popped = pop_vertices(mesh, po, rules, &grid, &rep.events, &refused);
       // Four-film edges the vertex pops leave are opened directly; their new junctions may be
       // vertex-pop candidates again, so the loop goes on after any.
-      if (popped == 0) popped = pop_edges(mesh, po, rules, &grid, &rep.events, &refused);
+      if (popped == 0) {
+        popped = pop_edges(mesh, po, rules, &grid, &rep.events, &refused, built_at == changes() ? &edges : nullptr);
+      }
       // A candidate refused on one pass is tried again on the next: count the last pass only.
       if (popped == 0) {
         for (const auto& [why, n] : refused) {
