@@ -1,11 +1,15 @@
 // Flow kernels: the volume correction solve, the stability bound and one whole flow step.
 #include <benchmark/benchmark.h>
 
+#include <algorithm>
+#include <vector>
+
 #include "bench_meshes.hpp"
 #include "plateau/flow.hpp"
 #include "plateau/generators.hpp"
 #include "plateau/geometry.hpp"
 #include "plateau/mesh.hpp"
+#include "plateau/tracker.hpp"
 
 namespace plateau::bench {
 namespace {
@@ -68,9 +72,27 @@ void BM_FlowStep(::benchmark::State& state) {
 }
 BENCHMARK(BM_FlowStep)->Apply(bubble_sizes);
 
-// The displacement limiter (no two films closer than the clearance during a sub-step) gets its
-// benchmark here: one call on the relaxed bubble with the positions before and after a flow
-// sub-step, at the same sizes.
+/// The displacement limiter (no two films closer than the clearance during a sub-step): one call
+/// on the relaxed bubble with the positions before and after a flow step taken without it, with
+/// the flow's clearance (10^-3 of the mean edge length). The moved positions are put back before
+/// each call (a copy of the position array, small beside the call).
+void BM_Limiter(::benchmark::State& state) {
+  const BenchMesh& b = bubble(static_cast<int>(state.range(0)));
+  FoamMesh mesh = b.mesh;
+  const std::vector<Vec3> before(mesh.positions().begin(), mesh.positions().end());
+  FlowSettings free = b.flow;
+  free.limiter = false;
+  free.exact_check = false;
+  flow_step(mesh, free);
+  const std::vector<Vec3> after(mesh.positions().begin(), mesh.positions().end());
+  const double delta = 1e-3 * mean_edge_length(b.mesh);
+  for (auto _ : state) {
+    std::copy(after.begin(), after.end(), mesh.positions().begin());
+    ::benchmark::DoNotOptimize(limit_displacements(mesh, before, delta, b.flow.dt));
+  }
+  count_vertices(state, mesh);
+}
+BENCHMARK(BM_Limiter)->Apply(bubble_sizes);
 
 }  // namespace
 }  // namespace plateau::bench
