@@ -1,6 +1,7 @@
 #include "plateau/edges.hpp"
 
 #include <tbb/blocked_range.h>
+#include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
@@ -29,24 +30,50 @@ Index opposite_vertex(const Tri& tri, Index a, Index b) {
 
 EdgeList build_edges(const FoamMesh& mesh) {
   // For each vertex a, gather (b, face) over its faces for neighbours b > a, sort, and group:
-  // linear in the number of faces, and ordered without a global sort. Fixed blocks of vertices
-  // build their part of the list in parallel; the parts are then laid end to end (in parallel,
-  // each at the place the counts before it give). The same list for any number of threads.
+  // linear in the number of faces, and ordered without a global sort. In parallel, in two passes
+  // over the vertices: the first counts each vertex's edges and edge-face entries (distinct
+  // neighbours found by stamps, without sorting), the second writes them where those counts put
+  // them. The same list for any number of threads, and no storage beyond the list itself, two
+  // counts per vertex and a stamp per vertex and thread.
   const Index nv = mesh.vertex_slots();
   const auto tris = mesh.triangles();
-  constexpr Index kBlock = 512;
-  const Index blocks = (nv + kBlock - 1) / kBlock;
-  struct Part {
-    std::vector<std::array<Index, 2>> ends;
-    std::vector<Index> ends_at;  ///< per edge, the count of face entries up to and including it
-    std::vector<Index> faces;
-  };
-  std::vector<Part> parts(static_cast<std::size_t>(blocks));
-  tbb::parallel_for(Index(0), blocks, [&](Index blk) {
-    Part& part = parts[static_cast<std::size_t>(blk)];
+  using Range = tbb::blocked_range<Index>;
+  std::vector<Index> edge_start(static_cast<std::size_t>(nv) + 1, 0);
+  std::vector<Index> face_start(static_cast<std::size_t>(nv) + 1, 0);
+  tbb::enumerable_thread_specific<std::vector<Index>> stamps;
+  tbb::parallel_for(Range(0, nv, kParallelGrain), [&](const Range& r) {
+    std::vector<Index>& seen = stamps.local();
+    if (seen.size() != static_cast<std::size_t>(nv)) seen.assign(static_cast<std::size_t>(nv), -1);
+    for (Index a = r.begin(); a < r.end(); ++a) {
+      if (!mesh.alive(VertexId(a))) continue;
+      Index edges = 0;
+      Index entries = 0;
+      for (Index f : mesh.vertex_faces(VertexId(a))) {
+        for (Index b : tris[static_cast<std::size_t>(f)]) {
+          if (b <= a) continue;
+          ++entries;
+          if (seen[static_cast<std::size_t>(b)] != a) {
+            seen[static_cast<std::size_t>(b)] = a;
+            ++edges;
+          }
+        }
+      }
+      edge_start[static_cast<std::size_t>(a) + 1] = edges;
+      face_start[static_cast<std::size_t>(a) + 1] = entries;
+    }
+  });
+  for (std::size_t a = 0; a < static_cast<std::size_t>(nv); ++a) {
+    edge_start[a + 1] += edge_start[a];
+    face_start[a + 1] += face_start[a];
+  }
+  EdgeList out;
+  out.ends.resize(static_cast<std::size_t>(edge_start.back()));
+  out.faces.resize(static_cast<std::size_t>(face_start.back()));
+  out.offsets.resize(static_cast<std::size_t>(edge_start.back()) + 1);
+  out.offsets[0] = 0;
+  tbb::parallel_for(Range(0, nv, kParallelGrain), [&](const Range& r) {
     std::vector<std::pair<Index, Index>> scratch;
-    const Index end = std::min(nv, (blk + 1) * kBlock);
-    for (Index a = blk * kBlock; a < end; ++a) {
+    for (Index a = r.begin(); a < r.end(); ++a) {
       if (!mesh.alive(VertexId(a))) continue;
       scratch.clear();
       for (Index f : mesh.vertex_faces(VertexId(a))) {
@@ -55,34 +82,17 @@ EdgeList build_edges(const FoamMesh& mesh) {
         }
       }
       std::sort(scratch.begin(), scratch.end());
+      auto e = static_cast<std::size_t>(edge_start[static_cast<std::size_t>(a)]);
+      auto k = static_cast<std::size_t>(face_start[static_cast<std::size_t>(a)]);
       for (std::size_t i = 0; i < scratch.size();) {
         const Index b = scratch[i].first;
-        part.ends.push_back({a, b});
+        out.ends[e] = {a, b};
         while (i < scratch.size() && scratch[i].first == b) {
-          part.faces.push_back(scratch[i].second);
+          out.faces[k++] = scratch[i].second;
           ++i;
         }
-        part.ends_at.push_back(static_cast<Index>(part.faces.size()));
+        out.offsets[++e] = static_cast<Index>(k);
       }
-    }
-  });
-  std::vector<std::size_t> edge_base(parts.size() + 1, 0);
-  std::vector<std::size_t> face_base(parts.size() + 1, 0);
-  for (std::size_t k = 0; k < parts.size(); ++k) {
-    edge_base[k + 1] = edge_base[k] + parts[k].ends.size();
-    face_base[k + 1] = face_base[k] + parts[k].faces.size();
-  }
-  EdgeList out;
-  out.ends.resize(edge_base.back());
-  out.faces.resize(face_base.back());
-  out.offsets.resize(edge_base.back() + 1);
-  out.offsets[0] = 0;
-  tbb::parallel_for(std::size_t{0}, parts.size(), [&](std::size_t k) {
-    const Part& part = parts[k];
-    std::copy(part.ends.begin(), part.ends.end(), out.ends.begin() + static_cast<std::ptrdiff_t>(edge_base[k]));
-    std::copy(part.faces.begin(), part.faces.end(), out.faces.begin() + static_cast<std::ptrdiff_t>(face_base[k]));
-    for (std::size_t e = 0; e < part.ends_at.size(); ++e) {
-      out.offsets[edge_base[k] + e + 1] = static_cast<Index>(face_base[k]) + part.ends_at[e];
     }
   });
   return out;

@@ -224,6 +224,7 @@ TrackerReport track(FoamMesh& mesh, const TrackerSettings& s) {
   EdgeList edges;
   const auto refresh = [&] {
     if (built_at == changes()) return;
+    edges = EdgeList{};  // released before the new one is built
     size = sizing_field(mesh, s);
     edges = build_edges(mesh);
     built_at = changes();
@@ -347,38 +348,51 @@ TrackerReport track(FoamMesh& mesh, const TrackerSettings& s) {
   // Flips towards Delaunay (a refusal here is the common "already fine" case: not counted).
   refresh();
   if (s.flips) {
-    // Most edges are turned down by flip_proposal() (Delaunay already): that is found for every
-    // edge at once, in parallel, on the mesh before the pass. An answer stands until a flip
-    // touches a, b, c or d (what it reads that flips change: the faces of ab, the face counts of
-    // a and b, whether c and d are joined); then, and for every proposal, flip_edge() decides.
+    // Most edges are turned down by flip_proposal() (Delaunay already): that is found in parallel
+    // for a block of edges at a time, on the mesh as it is when the block starts. An answer
+    // stands until a flip touches a, b, c or d (what it reads that flips change: the faces of ab,
+    // the face counts of a and b, whether c and d are joined); then, and for every proposal,
+    // flip_edge() decides.
+    constexpr Index kFlipBlock = 4096;
     const Index ne = edges.size();
-    std::vector<FlipProposal> proposal(static_cast<std::size_t>(ne));
-    std::vector<std::uint8_t> proposes(static_cast<std::size_t>(ne), 0);
-    tbb::parallel_for(tbb::blocked_range<Index>(0, ne, kParallelGrain), [&](const tbb::blocked_range<Index>& r) {
-      for (Index e = r.begin(); e < r.end(); ++e) {
+    std::vector<FlipProposal> proposal(static_cast<std::size_t>(std::min(ne, kFlipBlock)));
+    std::vector<std::uint8_t> proposes(proposal.size(), 0);
+    std::vector<std::uint8_t> touched(static_cast<std::size_t>(mesh.vertex_slots()), 0);
+    std::vector<Index> touched_list;
+    const auto untouched = [&](Index v) { return v < 0 || !touched[static_cast<std::size_t>(v)]; };
+    for (Index first = 0; first < ne; first += kFlipBlock) {
+      const Index last = std::min(ne, first + kFlipBlock);
+      for (const Index v : touched_list) touched[static_cast<std::size_t>(v)] = 0;
+      touched_list.clear();
+      tbb::parallel_for(tbb::blocked_range<Index>(first, last, kParallelGrain), [&](const tbb::blocked_range<Index>& r) {
+        for (Index e = r.begin(); e < r.end(); ++e) {
+          const auto k = static_cast<std::size_t>(e - first);
+          proposes[k] = 0;
+          if (edges.valence(e) != 2) continue;
+          const auto [a, b] = edges.ends[e];
+          if (!mesh.alive(VertexId(a)) || !mesh.alive(VertexId(b))) continue;
+          proposes[k] = flip_proposal(mesh, a, b, proposal[k]).empty();
+        }
+      });
+      for (Index e = first; e < last; ++e) {
         if (edges.valence(e) != 2) continue;
         const auto [a, b] = edges.ends[e];
         if (!mesh.alive(VertexId(a)) || !mesh.alive(VertexId(b))) continue;
-        proposes[static_cast<std::size_t>(e)] = flip_proposal(mesh, a, b, proposal[static_cast<std::size_t>(e)]).empty();
-      }
-    });
-    std::vector<std::uint8_t> touched(static_cast<std::size_t>(mesh.vertex_slots()), 0);
-    const auto untouched = [&](Index v) { return v < 0 || !touched[static_cast<std::size_t>(v)]; };
-    for (Index e = 0; e < ne; ++e) {
-      if (edges.valence(e) != 2) continue;
-      const auto [a, b] = edges.ends[e];
-      if (!mesh.alive(VertexId(a)) || !mesh.alive(VertexId(b))) continue;
-      const FlipProposal& p = proposal[static_cast<std::size_t>(e)];
-      if (!proposes[static_cast<std::size_t>(e)] && untouched(a) && untouched(b) && untouched(p.c) && untouched(p.d)) {
-        continue;
-      }
-      FlipProposal done;
-      if (flip_edge(mesh, a, b, local(size_at(size, a, b)), &grid, &done).empty()) {
-        ++rep.flips;
-        for (const Index v : {a, b, done.c, done.d}) touched[static_cast<std::size_t>(v)] = 1;
+        const auto k = static_cast<std::size_t>(e - first);
+        const FlipProposal& p = proposal[k];
+        if (!proposes[k] && untouched(a) && untouched(b) && untouched(p.c) && untouched(p.d)) continue;
+        FlipProposal done;
+        if (flip_edge(mesh, a, b, local(size_at(size, a, b)), &grid, &done).empty()) {
+          ++rep.flips;
+          for (const Index v : {a, b, done.c, done.d}) {
+            if (!touched[static_cast<std::size_t>(v)]) touched_list.push_back(v);
+            touched[static_cast<std::size_t>(v)] = 1;
+          }
+        }
       }
     }
   }
+  edges = EdgeList{};  // not needed past the flips
   if (s.smoothing) {
     // Smooth only where the mesh needs it: vertices with a poorly shaped incident triangle.
     const double smooth_below = s.smoothing_angle_deg * std::numbers::pi / 180.0;
