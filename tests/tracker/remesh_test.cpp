@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <numbers>
 
 #include "fixtures.hpp"
@@ -175,11 +176,29 @@ TEST(Flip, MakesANonDelaunayPairDelaunay) {
   m.regions().set_open(1);
   ASSERT_NO_THROW(m.validate(kFull));
   FaceGrid grid(m, 1.0);
-  EXPECT_EQ(flip_edge(m, 0, 1, RewriteRules{}, &grid), "");
+  // The proposal names the faces of 0-1 and their apices: 2 on the side where 0 → 1 runs forward.
+  FlipProposal p;
+  EXPECT_EQ(flip_proposal(m, 0, 1, p), "");
+  EXPECT_EQ(p.c, 2);
+  EXPECT_EQ(p.d, 3);
+  EXPECT_EQ(m.tri(p.f1), (Tri{0, 1, 2}));
+  EXPECT_EQ(m.tri(p.f2), (Tri{1, 0, 3}));
+  FlipProposal done;
+  EXPECT_EQ(flip_edge(m, 0, 1, RewriteRules{}, &grid, &done), "");
+  EXPECT_EQ(done.c, 2);
+  EXPECT_EQ(done.d, 3);
   EXPECT_FALSE(m.edge_faces(VertexId(2), VertexId(3)).empty());
   EXPECT_TRUE(m.edge_faces(VertexId(0), VertexId(1)).empty());
   EXPECT_NO_THROW(m.validate(kFull));
+  // The new edge is Delaunay: turned down once its apices (0 and 1) are known.
+  EXPECT_EQ(flip_proposal(m, 2, 3, p), "already Delaunay");
+  EXPECT_EQ(std::min(p.c, p.d), 0);
+  EXPECT_EQ(std::max(p.c, p.d), 1);
   EXPECT_EQ(flip_edge(m, 2, 3, RewriteRules{}, &grid), "already Delaunay");
+  // An edge with a single face is turned down before its apices are looked at.
+  EXPECT_EQ(flip_proposal(m, 4, 5, p), "not a manifold edge");
+  EXPECT_EQ(p.c, -1);
+  EXPECT_EQ(p.d, -1);
 }
 
 TEST(Track, CubeBubbleStaysValidAndKeepsJunctions) {
