@@ -24,9 +24,9 @@ namespace {
 /// Has the allocator keep freed memory for reuse rather than map each large array afresh. A step
 /// allocates and frees the same large arrays (edge lists, grids, the limiter's and the volume
 /// correction's work arrays) over and over, and each fresh page costs a fault: on the bubble of a
-/// million vertices that was a quarter of the step (4.2 s against 3.2 s per step), for about 7 %
-/// more peak memory (heap fragments that are no longer handed back). Any MALLOC_* setting of the
-/// user's own (glibc's environment variables) is left to take effect instead.
+/// million vertices at one thread, 7.6 s per step against 6.7 s with the memory kept, which costs
+/// about 6 % more peak memory (heap fragments that are no longer handed back). Any MALLOC_*
+/// setting of the user's own (glibc's environment variables) is left to take effect instead.
 void keep_freed_memory() {
   for (const char* name : {"MALLOC_MMAP_MAX_", "MALLOC_MMAP_THRESHOLD_", "MALLOC_TRIM_THRESHOLD_", "MALLOC_TOP_PAD_"}) {
     if (std::getenv(name) != nullptr) return;

@@ -171,52 +171,69 @@ std::string cut_loop(FoamMesh& mesh, const Loop& loop, const PinchSettings& s,
   return apply_rewrite(mesh, r, relaxed, grid);
 }
 
-/// Every vertex's neighbours (ascending, as FoamMesh::vertex_neighbors gives them), in one table
-/// (fixed blocks of vertices built in parallel).
+/// Every vertex's neighbours (ascending, as FoamMesh::vertex_neighbors gives them), in one table,
+/// built in parallel the way build_edges() is: counted (distinct neighbours by stamps), then
+/// written where the counts put them and sorted in place.
 struct NeighborTable {
   std::vector<std::size_t> start;
   std::vector<Index> list;
   explicit NeighborTable(const FoamMesh& mesh) { rebuild(mesh); }
   void rebuild(const FoamMesh& mesh) {
-    // Fixed blocks of vertices gather their lists in parallel; the blocks are then laid end to end.
     const Index nv = mesh.vertex_slots();
-    const Index blocks = (nv + kBlock - 1) / kBlock;
-    std::vector<std::vector<Index>> part(static_cast<std::size_t>(blocks));
+    using Range = tbb::blocked_range<Index>;
     start.assign(static_cast<std::size_t>(nv) + 1, 0);
-    tbb::parallel_for(Index(0), blocks, [&](Index blk) {
-      std::vector<Index>& out = part[static_cast<std::size_t>(blk)];
-      const Index end = std::min(nv, (blk + 1) * kBlock);
-      for (Index v = blk * kBlock; v < end; ++v) {
-        const std::size_t first = out.size();
-        if (mesh.alive(VertexId(v))) {
-          for (Index f : mesh.vertex_faces(VertexId(v))) {
-            for (Index w : mesh.tri(FaceId(f))) {
-              if (w != v) out.push_back(w);
-            }
+    tbb::enumerable_thread_specific<std::vector<Index>> stamps;
+    tbb::parallel_for(Range(0, nv, kParallelGrain), [&](const Range& r) {
+      std::vector<Index>& seen = stamps.local();
+      if (seen.size() != static_cast<std::size_t>(nv)) seen.assign(static_cast<std::size_t>(nv), -1);
+      for (Index v = r.begin(); v < r.end(); ++v) {
+        if (!mesh.alive(VertexId(v))) continue;
+        std::size_t count = 0;
+        for (Index f : mesh.vertex_faces(VertexId(v))) {
+          for (Index w : mesh.tri(FaceId(f))) {
+            if (w == v || seen[static_cast<std::size_t>(w)] == v) continue;
+            seen[static_cast<std::size_t>(w)] = v;
+            ++count;
           }
-          std::sort(out.begin() + static_cast<std::ptrdiff_t>(first), out.end());
-          out.erase(std::unique(out.begin() + static_cast<std::ptrdiff_t>(first), out.end()), out.end());
         }
-        start[static_cast<std::size_t>(v) + 1] = out.size() - first;
+        start[static_cast<std::size_t>(v) + 1] = count;
       }
     });
     for (std::size_t k = 1; k < start.size(); ++k) start[k] += start[k - 1];
-    list.clear();
-    list.reserve(start.back());
-    for (const std::vector<Index>& p : part) list.insert(list.end(), p.begin(), p.end());
+    list.resize(start.back());
+    // The second pass stamps -2 - v, which no stamp of the first holds.
+    tbb::parallel_for(Range(0, nv, kParallelGrain), [&](const Range& r) {
+      std::vector<Index>& seen = stamps.local();
+      if (seen.size() != static_cast<std::size_t>(nv)) seen.assign(static_cast<std::size_t>(nv), -1);
+      for (Index v = r.begin(); v < r.end(); ++v) {
+        if (!mesh.alive(VertexId(v))) continue;
+        const auto first = list.begin() + static_cast<std::ptrdiff_t>(start[static_cast<std::size_t>(v)]);
+        auto out = first;
+        for (Index f : mesh.vertex_faces(VertexId(v))) {
+          for (Index w : mesh.tri(FaceId(f))) {
+            if (w == v || seen[static_cast<std::size_t>(w)] == -2 - v) continue;
+            seen[static_cast<std::size_t>(w)] = -2 - v;
+            *out++ = w;
+          }
+        }
+        std::sort(first, out);
+      }
+    });
   }
   [[nodiscard]] std::span<const Index> of(Index v) const {
     const auto k = static_cast<std::size_t>(v);
     return {list.data() + start[k], start[k + 1] - start[k]};
   }
-  static constexpr Index kBlock = 128;
 };
+
+/// Vertices per block of the parallel waist search (found waists are gathered block by block).
+constexpr Index kWaistBlock = 128;
 
 /// The film pair of each free single-film vertex, else {-1, -1}.
 std::vector<FaceLabels> film_pairs(const FoamMesh& mesh) {
   const Index nv = mesh.vertex_slots();
   std::vector<FaceLabels> sheet(static_cast<std::size_t>(nv), FaceLabels{-1, -1});
-  tbb::parallel_for(tbb::blocked_range<Index>(0, nv, NeighborTable::kBlock), [&](const tbb::blocked_range<Index>& r) {
+  tbb::parallel_for(tbb::blocked_range<Index>(0, nv, kParallelGrain), [&](const tbb::blocked_range<Index>& r) {
     for (Index v = r.begin(); v < r.end(); ++v) {
       FaceLabels pair;
       if (mesh.alive(VertexId(v)) && !mesh.constrained(VertexId(v)) && same_sheet(mesh, v, pair)) {
@@ -285,7 +302,7 @@ using Waists = std::vector<std::pair<Index, std::vector<Loop>>>;
 Waists all_waists(const FoamMesh& mesh, const NeighborTable& neighbors, const std::vector<FaceLabels>& sheet,
                   double cut_length) {
   const Index nv = static_cast<Index>(sheet.size());
-  const Index blocks = (nv + NeighborTable::kBlock - 1) / NeighborTable::kBlock;
+  const Index blocks = (nv + kWaistBlock - 1) / kWaistBlock;
   std::vector<Waists> found(static_cast<std::size_t>(blocks));
   struct Scratch {
     std::vector<Index> near_a, near_b;
@@ -298,8 +315,8 @@ Waists all_waists(const FoamMesh& mesh, const NeighborTable& neighbors, const st
       sc.near_a.assign(static_cast<std::size_t>(nv), -1);
       sc.near_b.assign(static_cast<std::size_t>(nv), -1);
     }
-    const Index end = std::min(nv, (blk + 1) * NeighborTable::kBlock);
-    for (Index a = blk * NeighborTable::kBlock; a < end; ++a) {
+    const Index end = std::min(nv, (blk + 1) * kWaistBlock);
+    for (Index a = blk * kWaistBlock; a < end; ++a) {
       waists_through(mesh, neighbors, sheet, a, cut_length, sc.near_a, sc.near_b, sc.loops);
       if (!sc.loops.empty()) found[static_cast<std::size_t>(blk)].emplace_back(a, sc.loops);
     }

@@ -219,19 +219,24 @@ TrackerReport track(FoamMesh& mesh, const TrackerSettings& s) {
   const auto changes = [&] {
     return rep.splits + rep.collapses + rep.smoothed + rep.merges + rep.pinches + rep.t1 + rep.flips + other_changes;
   };
-  std::int64_t built_at = -1;
+  std::int64_t size_built_at = -1;
+  std::int64_t edges_built_at = -1;
   std::vector<double> size;
   EdgeList edges;
-  const auto refresh = [&] {
-    if (built_at == changes()) return;
-    edges = EdgeList{};  // released before the new one is built
-    size = sizing_field(mesh, s);
-    edges = build_edges(mesh);
-    built_at = changes();
+  const auto refresh = [&](bool with_edges) {
+    if (size_built_at != changes()) {
+      size = sizing_field(mesh, s);
+      size_built_at = changes();
+    }
+    if (with_edges && edges_built_at != changes()) {
+      edges = EdgeList{};  // released before the new one is built
+      edges = build_edges(mesh);
+      edges_built_at = changes();
+    }
   };
   // Splits: longest first (relative to the local target length).
   {
-    refresh();
+    refresh(true);
     std::vector<Candidate> cand;
     for (Index e = 0; e < edges.size(); ++e) {
       const auto [a, b] = edges.ends[e];
@@ -260,7 +265,7 @@ TrackerReport track(FoamMesh& mesh, const TrackerSettings& s) {
   // steps 175 and 200, against 1.75-1.87 deg and none this way).
   const double keep_from = s.junction_edge_ratio < 1.0 ? 0.5 : 1.0;
   {
-    refresh();
+    refresh(true);
     std::vector<Candidate> cand;
     for (Index e = 0; e < edges.size(); ++e) {
       const auto [a, b] = edges.ends[e];
@@ -327,7 +332,7 @@ TrackerReport track(FoamMesh& mesh, const TrackerSettings& s) {
       // Four-film edges the vertex pops leave are opened directly; their new junctions may be
       // vertex-pop candidates again, so the loop goes on after any.
       if (popped == 0) {
-        popped = pop_edges(mesh, po, rules, &grid, &rep.events, &refused, built_at == changes() ? &edges : nullptr);
+        popped = pop_edges(mesh, po, rules, &grid, &rep.events, &refused, edges_built_at == changes() ? &edges : nullptr);
       }
       // A candidate refused on one pass is tried again on the next: count the last pass only.
       if (popped == 0) {
@@ -346,7 +351,7 @@ TrackerReport track(FoamMesh& mesh, const TrackerSettings& s) {
     other_changes += split_region_components(mesh, &rep.events);
   }
   // Flips towards Delaunay (a refusal here is the common "already fine" case: not counted).
-  refresh();
+  refresh(s.flips);
   if (s.flips) {
     // Most edges are turned down by flip_proposal() (Delaunay already): that is found in parallel
     // for a block of edges at a time, on the mesh as it is when the block starts. An answer
