@@ -1,11 +1,11 @@
 #include "plateau/edges.hpp"
 
 #include <tbb/blocked_range.h>
-#include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
 
+#include "mesh/thread_stamps.hpp"
 #include "plateau/error.hpp"
 #include "plateau/mesh.hpp"
 
@@ -40,10 +40,9 @@ EdgeList build_edges(const FoamMesh& mesh) {
   using Range = tbb::blocked_range<Index>;
   std::vector<Index> edge_start(static_cast<std::size_t>(nv) + 1, 0);
   std::vector<Index> face_start(static_cast<std::size_t>(nv) + 1, 0);
-  tbb::enumerable_thread_specific<std::vector<Index>> stamps;
+  ThreadStamps stamps(nv);
   tbb::parallel_for(Range(0, nv, kParallelGrain), [&](const Range& r) {
     std::vector<Index>& seen = stamps.local();
-    if (seen.size() != static_cast<std::size_t>(nv)) seen.assign(static_cast<std::size_t>(nv), -1);
     for (Index a = r.begin(); a < r.end(); ++a) {
       if (!mesh.alive(VertexId(a))) continue;
       Index edges = 0;

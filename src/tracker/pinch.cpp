@@ -16,6 +16,7 @@
 #include <span>
 #include <sstream>
 
+#include "mesh/thread_stamps.hpp"
 #include "plateau/geometry.hpp"
 #include "plateau/mesh.hpp"
 #include "tracker/contact_ops.hpp"
@@ -181,41 +182,37 @@ struct NeighborTable {
   void rebuild(const FoamMesh& mesh) {
     const Index nv = mesh.vertex_slots();
     using Range = tbb::blocked_range<Index>;
+    ThreadStamps stamps(nv);
+    // Calls fn(w) for each distinct neighbour w of v, marking it with `mark` (which no slot holds
+    // before the pass: v in the counting pass, -2 - v in the writing pass).
+    const auto each_neighbour = [&](std::vector<Index>& seen, Index v, Index mark, auto&& fn) {
+      for (Index f : mesh.vertex_faces(VertexId(v))) {
+        for (Index w : mesh.tri(FaceId(f))) {
+          if (w == v || seen[static_cast<std::size_t>(w)] == mark) continue;
+          seen[static_cast<std::size_t>(w)] = mark;
+          fn(w);
+        }
+      }
+    };
     start.assign(static_cast<std::size_t>(nv) + 1, 0);
-    tbb::enumerable_thread_specific<std::vector<Index>> stamps;
     tbb::parallel_for(Range(0, nv, kParallelGrain), [&](const Range& r) {
       std::vector<Index>& seen = stamps.local();
-      if (seen.size() != static_cast<std::size_t>(nv)) seen.assign(static_cast<std::size_t>(nv), -1);
       for (Index v = r.begin(); v < r.end(); ++v) {
         if (!mesh.alive(VertexId(v))) continue;
         std::size_t count = 0;
-        for (Index f : mesh.vertex_faces(VertexId(v))) {
-          for (Index w : mesh.tri(FaceId(f))) {
-            if (w == v || seen[static_cast<std::size_t>(w)] == v) continue;
-            seen[static_cast<std::size_t>(w)] = v;
-            ++count;
-          }
-        }
+        each_neighbour(seen, v, v, [&](Index) { ++count; });
         start[static_cast<std::size_t>(v) + 1] = count;
       }
     });
     for (std::size_t k = 1; k < start.size(); ++k) start[k] += start[k - 1];
     list.resize(start.back());
-    // The second pass stamps -2 - v, which no stamp of the first holds.
     tbb::parallel_for(Range(0, nv, kParallelGrain), [&](const Range& r) {
       std::vector<Index>& seen = stamps.local();
-      if (seen.size() != static_cast<std::size_t>(nv)) seen.assign(static_cast<std::size_t>(nv), -1);
       for (Index v = r.begin(); v < r.end(); ++v) {
         if (!mesh.alive(VertexId(v))) continue;
         const auto first = list.begin() + static_cast<std::ptrdiff_t>(start[static_cast<std::size_t>(v)]);
         auto out = first;
-        for (Index f : mesh.vertex_faces(VertexId(v))) {
-          for (Index w : mesh.tri(FaceId(f))) {
-            if (w == v || seen[static_cast<std::size_t>(w)] == -2 - v) continue;
-            seen[static_cast<std::size_t>(w)] = -2 - v;
-            *out++ = w;
-          }
-        }
+        each_neighbour(seen, v, -2 - v, [&](Index w) { *out++ = w; });
         std::sort(first, out);
       }
     });
