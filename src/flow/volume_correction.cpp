@@ -15,6 +15,7 @@
 #include <algorithm>
 #include <cmath>
 #include <map>
+#include <numeric>
 
 #include "plateau/error.hpp"
 #include "plateau/flow.hpp"
@@ -284,29 +285,47 @@ void gradient_correction(const FoamMesh& mesh, const std::vector<double>& vols, 
   const auto& flat = scratch.flat;
   // J M⁻¹ Jᵀ, one entry per (row, column) pair, summed over the vertices in index order (as a
   // list of every vertex's contributions would be summed): the same sums for any thread count.
+  // The rows are independent and are filled in parallel, each from the vertices at its region.
   const auto k = static_cast<Index>(closed.size());
-  std::vector<std::vector<std::pair<Index, std::size_t>>> slot_of(static_cast<std::size_t>(k));
-  std::vector<Eigen::Triplet<double>> trip;
-  std::vector<double> value;
-  for (Index v = 0; v < nv; ++v) {
-    const auto b = static_cast<std::size_t>(offset[static_cast<std::size_t>(v)]);
-    const auto e = static_cast<std::size_t>(offset[static_cast<std::size_t>(v) + 1]);
-    for (std::size_t i = b; i < e; ++i) {
-      auto& cols = slot_of[static_cast<std::size_t>(flat[i].first)];
-      for (std::size_t j = b; j < e; ++j) {
-        const double x = flat[i].second.dot(flat[j].second) / mass[static_cast<std::size_t>(v)];
-        auto it = std::find_if(cols.begin(), cols.end(), [&](const auto& c) { return c.first == flat[j].first; });
-        if (it == cols.end()) {
-          cols.emplace_back(flat[j].first, value.size());
-          trip.emplace_back(flat[i].first, flat[j].first, 0.0);
-          value.push_back(x);
-        } else {
-          value[it->second] += x;
-        }
+  std::vector<Index> row_begin(static_cast<std::size_t>(k) + 1, 0);
+  for (const auto& entry : flat) ++row_begin[static_cast<std::size_t>(entry.first) + 1];
+  for (Index r = 0; r < k; ++r) row_begin[static_cast<std::size_t>(r) + 1] += row_begin[static_cast<std::size_t>(r)];
+  // Per row, the vertices at its region, ascending.
+  std::vector<Index> row_vertex(flat.size());
+  {
+    std::vector<Index> next(row_begin.begin(), row_begin.end() - 1);
+    for (Index v = 0; v < nv; ++v) {
+      for (Index i = offset[static_cast<std::size_t>(v)]; i < offset[static_cast<std::size_t>(v) + 1]; ++i) {
+        row_vertex[static_cast<std::size_t>(next[static_cast<std::size_t>(flat[static_cast<std::size_t>(i)].first)]++)] = v;
       }
     }
   }
-  for (std::size_t t = 0; t < trip.size(); ++t) trip[t] = {trip[t].row(), trip[t].col(), value[t]};
+  // Per row, its (column, value) entries in the order the columns are first met.
+  std::vector<std::vector<std::pair<Index, double>>> entries(static_cast<std::size_t>(k));
+  tbb::parallel_for(tbb::blocked_range<Index>(0, k, 16), [&](const tbb::blocked_range<Index>& rows) {
+    for (Index r = rows.begin(); r < rows.end(); ++r) {
+      auto& cols = entries[static_cast<std::size_t>(r)];
+      for (Index at = row_begin[static_cast<std::size_t>(r)]; at < row_begin[static_cast<std::size_t>(r) + 1]; ++at) {
+        const Index v = row_vertex[static_cast<std::size_t>(at)];
+        const auto b = static_cast<std::size_t>(offset[static_cast<std::size_t>(v)]);
+        const auto e = static_cast<std::size_t>(offset[static_cast<std::size_t>(v) + 1]);
+        std::size_t i = b;
+        while (flat[i].first != r) ++i;
+        for (std::size_t j = b; j < e; ++j) {
+          const double x = flat[i].second.dot(flat[j].second) / mass[static_cast<std::size_t>(v)];
+          auto it = std::find_if(cols.begin(), cols.end(), [&](const auto& c) { return c.first == flat[j].first; });
+          if (it == cols.end()) cols.emplace_back(flat[j].first, x);
+          else it->second += x;
+        }
+      }
+    }
+  });
+  std::vector<Eigen::Triplet<double>> trip;
+  trip.reserve(static_cast<std::size_t>(std::accumulate(entries.begin(), entries.end(), std::size_t{0},
+                                                        [](std::size_t n, const auto& c) { return n + c.size(); })));
+  for (Index r = 0; r < k; ++r) {
+    for (const auto& [c, x] : entries[static_cast<std::size_t>(r)]) trip.emplace_back(r, c, x);
+  }
   const Eigen::VectorXd lambda = solve_region_system(mesh, closed, vols, trip, how);
   tbb::parallel_for(tbb::blocked_range<Index>(0, nv, kParallelGrain), [&](const tbb::blocked_range<Index>& r) {
     for (Index v = r.begin(); v < r.end(); ++v) {
