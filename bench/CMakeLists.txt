@@ -6,7 +6,7 @@ file(GLOB PLATEAU_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.
 add_executable(bench_plateau ${PLATEAU_BENCH_SOURCES})
 target_compile_options(bench_plateau PRIVATE ${PLATEAU_WARNINGS})
 target_include_directories(bench_plateau PRIVATE ${PROJECT_SOURCE_DIR}/src ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(bench_plateau PRIVATE plateau benchmark::benchmark_main)
+target_link_libraries(bench_plateau PRIVATE plateau benchmark::benchmark)
 
 if(PLATEAU_BUILD_TESTS)
   # Benchmarks are named BM_<kernel>/<resolution>; 8 is the smallest resolution.

@@ -31,25 +31,50 @@ void BM_CorrectVolumes(::benchmark::State& state) {
 }
 BENCHMARK(BM_CorrectVolumes)->Apply(bubble_sizes);
 
-/// The same on a lattice of k³ cubic cells, each its own closed region (k³ rows in the region
-/// system): every target alternates between the cell's volume and 1.001 × it.
-void BM_CorrectVolumesLattice(::benchmark::State& state) {
+/// A lattice of k³ cubic cells, each its own closed region (k³ rows in the region system), timed
+/// through correct_volumes(..., make_call(masses, cache)): every target alternates between the
+/// cell's volume and 1.001 × it. The call may use the start mesh's masses and a cache kept across
+/// the iterations.
+template <class Call>
+void time_lattice_correction(::benchmark::State& state, const Call& make_call) {
   const int k = static_cast<int>(state.range(0));
   std::vector<Label> cells(static_cast<std::size_t>(k) * k * k);
   for (std::size_t i = 0; i < cells.size(); ++i) cells[i] = static_cast<Label>(i + 1);
   FoamMesh mesh = make_cell_complex(k, k, k, cells, 1.0, 4);
   const std::vector<double> volume = region_volumes(mesh);
+  const std::vector<double> masses = lumped_masses(mesh);
+  VolumeCorrectionCache cache;
+  const VolumeCorrectionCall call = make_call(masses, cache);
   const FlowSettings flow;
   bool grow = false;
   for (auto _ : state) {
     grow = !grow;
     for (const Label r : cells) mesh.regions().set_closed(r, (grow ? 1.001 : 1.0) * volume[static_cast<std::size_t>(r)]);
-    ::benchmark::DoNotOptimize(correct_volumes(mesh, flow, 0.0));
+    ::benchmark::DoNotOptimize(correct_volumes(mesh, flow, 0.0, call));
   }
   count_vertices(state, mesh);
   state.counters["regions"] = static_cast<double>(cells.size());
 }
+
+/// The same on a lattice (a call on its own: every pass to the tolerance).
+void BM_CorrectVolumesLattice(::benchmark::State& state) {
+  time_lattice_correction(state, [](const std::vector<double>&, VolumeCorrectionCache&) { return VolumeCorrectionCall{}; });
+}
 BENCHMARK(BM_CorrectVolumesLattice)->Arg(8)->Arg(17)->Unit(::benchmark::kMillisecond);
+
+/// The single pass a sub-step before the last makes (VolumeCorrectionCall::single_pass), as
+/// flow_step() makes it for a large region system from its second sub-step on: with the flow's
+/// masses and the kept layout.
+void BM_CorrectVolumesLatticeOnePass(::benchmark::State& state) {
+  time_lattice_correction(state, [](const std::vector<double>& masses, VolumeCorrectionCache& cache) {
+    VolumeCorrectionCall call;
+    call.single_pass = true;
+    call.masses = masses;
+    call.cache = &cache;
+    return call;
+  });
+}
+BENCHMARK(BM_CorrectVolumesLatticeOnePass)->Arg(8)->Arg(17)->Unit(::benchmark::kMillisecond);
 
 void BM_StableTimeStep(::benchmark::State& state) {
   const BenchMesh& b = bubble(static_cast<int>(state.range(0)));

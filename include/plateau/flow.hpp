@@ -4,6 +4,7 @@
 #pragma once
 
 #include <functional>
+#include <memory>
 #include <span>
 #include <string>
 #include <vector>
@@ -41,7 +42,8 @@ enum class VolumeSolver {
 };
 /// Closed-region count from which VolumeSolver::Auto solves iteratively. Measured on cubic
 /// lattices: at 512 regions the factorisation is 10 % faster, at 729 conjugate gradients are 11 %
-/// faster, at 4913 2.3 times (about 110 iterations a solve).
+/// faster, at 4913 2.3 times (about 110 iterations a solve). From this count on, flow_step() also
+/// corrects the volumes of a step's sub-steps more cheaply (see FlowSettings::volume_iterations).
 inline constexpr int kIterativeVolumeSolveFrom = 1000;
 
 struct FlowSettings {
@@ -50,7 +52,12 @@ struct FlowSettings {
   double damping = 1.0;           ///< velocity factor per step of length dt, in (0, 1]
   Vec3 gravity = Vec3::Zero();    ///< acceleration of free vertices (m/s²)
   bool volume_correction = true;
-  int volume_iterations = 4;      ///< Newton-like passes per step (stops early at tolerance)
+  /// Newton-like passes per step (stops early at tolerance), in every sub-step of a step taken in
+  /// sub-steps. With kIterativeVolumeSolveFrom closed regions or more, each sub-step before the
+  /// last makes one pass (its second-order residual is part of the next sub-step's error), the
+  /// last one iterates to the tolerance, and all weight the displacements by the masses the
+  /// sub-step's accelerations were computed with.
+  int volume_iterations = 4;
   double volume_tolerance = 1e-12;///< relative volume error at which the passes stop
   JunctionRule junction_rule = JunctionRule::ConstraintGradient;
   VolumeSolver volume_solver = VolumeSolver::Auto;
@@ -122,10 +129,44 @@ Index freeze_crossings(FoamMesh& mesh, std::span<const Vec3> before);
 /// M the lumped masses). Infinite for a mesh with no free vertex.
 double stable_time_step(const FoamMesh& mesh, double surface_tension);
 
+namespace detail {
+struct VolumeLayout;
+}
+
+/// What correct_volumes() can keep from one call to the next while the connectivity, the face
+/// labels and the closed regions stay the same (the sub-steps of one flow step): which closed
+/// regions each vertex's volume gradients are for. A few bytes a vertex. It is checked against
+/// the vertices' state on every use and rebuilt if that changed.
+class VolumeCorrectionCache {
+ public:
+  VolumeCorrectionCache();
+  ~VolumeCorrectionCache();
+  VolumeCorrectionCache(VolumeCorrectionCache&&) noexcept;
+  VolumeCorrectionCache& operator=(VolumeCorrectionCache&&) noexcept;
+  [[nodiscard]] detail::VolumeLayout& layout() { return *layout_; }
+
+ private:
+  std::unique_ptr<detail::VolumeLayout> layout_;
+};
+
+/// How a correct_volumes() call is made; the defaults are those of a call on its own.
+struct VolumeCorrectionCall {
+  /// One pass (if the error is above the tolerance), and the volumes not measured again: the
+  /// error returned is the one before the pass. For the sub-steps before the last.
+  bool single_pass = false;
+  /// If it has an entry per vertex slot, weights the displacements
+  /// (JunctionRule::ConstraintGradient) instead of the lumped masses of the current state.
+  std::span<const double> masses;
+  /// Kept across calls on a mesh whose connectivity does not change in between; may be null.
+  VolumeCorrectionCache* cache = nullptr;
+};
+
 /// Volume correction alone: moves free vertices so that every closed region's volume meets its
-/// target to first order, all regions at once (one K×K sparse SPD solve per pass). Velocities
-/// change by displacement / dt when dt > 0. Returns the max relative volume error afterwards.
-double correct_volumes(FoamMesh& mesh, const FlowSettings& settings, double dt);
+/// target to first order, all regions at once (one K×K sparse SPD solve per pass), in up to
+/// settings.volume_iterations passes until the relative error is below settings.volume_tolerance.
+/// Velocities change by displacement / dt when dt > 0. Returns the max relative volume error
+/// afterwards (see VolumeCorrectionCall::single_pass).
+double correct_volumes(FoamMesh& mesh, const FlowSettings& settings, double dt, const VolumeCorrectionCall& call = {});
 
 /// One time step of length settings.dt (possibly in several sub-steps). Constrained vertices
 /// move by their own velocity (scripted motion; zero = pinned); free vertices follow the flow.

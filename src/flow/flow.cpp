@@ -192,6 +192,11 @@ StepReport flow_step(FoamMesh& mesh, const FlowSettings& s, const std::function<
   std::vector<Vec3> before;
   std::vector<double> shortest;  // per sub-step, when free vertices are slowed
   std::vector<Index> slowed;
+  VolumeCorrectionCache volume_cache;  // the sub-steps change positions only
+  // Large region systems are corrected more cheaply in sub-steps (see FlowSettings::volume_iterations):
+  // there the correction is a noticeable part of the step. Below, a pass costs little next to the
+  // rest of a sub-step, and every sub-step iterates to the tolerance as a step on its own does.
+  const bool large_system = static_cast<std::ptrdiff_t>(mesh.regions().closed().size()) >= kIterativeVolumeSolveFrom;
   rep.timings.other += ms_since(t_start);
   for (int sub = 0; sub < n; ++sub) {
     auto t0 = Clock::now();
@@ -230,7 +235,15 @@ StepReport flow_step(FoamMesh& mesh, const FlowSettings& s, const std::function<
     rep.timings.other += ms_since(t0);
     if (s.volume_correction) {
       t0 = Clock::now();
-      rep.max_volume_error = correct_volumes(mesh, s, h);
+      VolumeCorrectionCall call;
+      call.cache = &volume_cache;
+      if (large_system) {
+        // Before the last sub-step, one pass: what it leaves is corrected with the next one's
+        // error. The masses are the sub-step's own.
+        call.single_pass = sub + 1 < n;
+        call.masses = mass;
+      }
+      rep.max_volume_error = correct_volumes(mesh, s, h, call);
       rep.timings.volume_correction += ms_since(t0);
     }
     t0 = Clock::now();

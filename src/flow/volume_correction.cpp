@@ -11,11 +11,13 @@
 #include <Eigen/SparseCholesky>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_reduce.h>
 
 #include <algorithm>
 #include <cmath>
 #include <map>
 #include <numeric>
+#include <span>
 
 #include "plateau/error.hpp"
 #include "plateau/flow.hpp"
@@ -192,6 +194,35 @@ Vec3 least_squares_displacement(const std::vector<Sheet>& sheets, const std::vec
   return out;
 }
 
+}  // namespace
+
+namespace detail {
+
+/// Per vertex, how many closed regions its volume gradients are for (entries offset[v] ..
+/// offset[v + 1] of GradientScratch::flat); it depends on the connectivity, the labels, the
+/// closed rows and which vertices take part (`used`) only.
+struct VolumeLayout {
+  std::vector<Index> offset;
+  std::vector<std::uint8_t> used;
+  std::vector<Index> row;
+  // The region system's pattern (see make_pattern()), made with the first assembly on the layout:
+  // per row r, the vertices at its region row_vertex[row_begin[r] .. row_begin[r + 1]), its
+  // columns col[col_begin[r] .. col_begin[r + 1]), and for each of its products the column (its
+  // place in the row) it adds to, slot[slot_begin[r] ..]: ~place where the product is the
+  // column's first, which sets the entry instead.
+  bool has_pattern = false;
+  std::vector<Index> row_begin, row_vertex, col_begin, col, slot_begin, slot;
+};
+
+}  // namespace detail
+
+VolumeCorrectionCache::VolumeCorrectionCache() : layout_(std::make_unique<detail::VolumeLayout>()) {}
+VolumeCorrectionCache::~VolumeCorrectionCache() = default;
+VolumeCorrectionCache::VolumeCorrectionCache(VolumeCorrectionCache&&) noexcept = default;
+VolumeCorrectionCache& VolumeCorrectionCache::operator=(VolumeCorrectionCache&&) noexcept = default;
+
+namespace {
+
 /// The constraint-gradient correction's arrays, kept across the passes of one call.
 struct GradientScratch {
   /// Per face, (1/3) of its area vector (= (1/6) the twice-area normal): the face's share of
@@ -199,15 +230,17 @@ struct GradientScratch {
   std::vector<Vec3> face_share;
   /// Per vertex, the closed regions at it with ∂V_r/∂x_i: entries flat[offset[v] .. offset[v+1]),
   /// in the order the regions are first met around v (backs before fronts, face by face). The
-  /// offsets are computed once per call (the passes change positions only).
-  std::vector<Index> offset;
+  /// layout is the caller's (kept across calls) or this call's own; it is checked, or made, in
+  /// the first pass.
+  detail::VolumeLayout* layout = nullptr;
+  bool layout_ready = false;
   std::vector<std::pair<Index, Vec3>> flat;
 };
 
-/// Fills s.offset and s.flat: per-vertex volume gradients ∂V_r/∂x_i = (1/3) Σ ± A_f n̂_f over the
+/// Fills s.flat (and the layout, if it must be made): per-vertex volume gradients ∂V_r/∂x_i = (1/3) Σ ± A_f n̂_f over the
 /// faces of i bounding r (+ when r is the face's back), for every closed region r (row[r] >= 0)
 /// at every free vertex with positive mass.
-void vertex_volume_gradients(const FoamMesh& mesh, const std::vector<Index>& row, const std::vector<double>& mass,
+void vertex_volume_gradients(const FoamMesh& mesh, const std::vector<Index>& row, std::span<const double> mass,
                              GradientScratch& s) {
   const Index nv = mesh.vertex_slots();
   const Index nf = mesh.face_slots();
@@ -229,14 +262,36 @@ void vertex_volume_gradients(const FoamMesh& mesh, const std::vector<Index>& row
                                pos[static_cast<std::size_t>(t[2])]) / 6.0;
     }
   });
-  // The layout depends on the connectivity and the masses only: counted (labels only) in the
-  // first pass of a call, kept for the others.
-  if (s.offset.size() != static_cast<std::size_t>(nv) + 1) {
-    s.offset.assign(static_cast<std::size_t>(nv) + 1, 0);
+  // The layout depends on the connectivity, the labels, the closed rows and which vertices are
+  // used only: in the first pass of a call it is kept if those match (the connectivity and labels
+  // are the caller's to keep unchanged) or else counted again (labels only).
+  detail::VolumeLayout& layout = *s.layout;
+  if (!s.layout_ready) {
+    bool same = layout.offset.size() == static_cast<std::size_t>(nv) + 1 && layout.row == row;
+    if (same) {
+      same = tbb::parallel_reduce(
+          tbb::blocked_range<Index>(0, nv, 4096), true,
+          [&](const tbb::blocked_range<Index>& r, bool ok) {
+            for (Index v = r.begin(); v < r.end() && ok; ++v) ok = (layout.used[static_cast<std::size_t>(v)] != 0) == used(v);
+            return ok;
+          },
+          [](bool a, bool b) { return a && b; });
+    }
+    if (!same) {
+      layout.offset.clear();
+      layout.has_pattern = false;
+    }
+    s.layout_ready = true;
+  }
+  if (layout.offset.size() != static_cast<std::size_t>(nv) + 1) {
+    layout.row = row;
+    layout.used.assign(static_cast<std::size_t>(nv), 0);
+    layout.offset.assign(static_cast<std::size_t>(nv) + 1, 0);
     tbb::parallel_for(tbb::blocked_range<Index>(0, nv, kParallelGrain), [&](const tbb::blocked_range<Index>& r) {
       std::vector<Index> seen;
       for (Index v = r.begin(); v < r.end(); ++v) {
         if (!used(v)) continue;
+        layout.used[static_cast<std::size_t>(v)] = 1;
         seen.clear();
         for (Index f : mesh.vertex_faces(VertexId(v))) {
           const FaceLabels l = labels[static_cast<std::size_t>(f)];
@@ -244,17 +299,18 @@ void vertex_volume_gradients(const FoamMesh& mesh, const std::vector<Index>& row
             if (k >= 0 && std::find(seen.begin(), seen.end(), k) == seen.end()) seen.push_back(k);
           }
         }
-        s.offset[static_cast<std::size_t>(v) + 1] = static_cast<Index>(seen.size());
+        layout.offset[static_cast<std::size_t>(v) + 1] = static_cast<Index>(seen.size());
       }
     });
-    for (Index v = 0; v < nv; ++v) s.offset[static_cast<std::size_t>(v) + 1] += s.offset[static_cast<std::size_t>(v)];
+    for (Index v = 0; v < nv; ++v) layout.offset[static_cast<std::size_t>(v) + 1] += layout.offset[static_cast<std::size_t>(v)];
   }
-  s.flat.resize(static_cast<std::size_t>(s.offset[static_cast<std::size_t>(nv)]));
+  const std::vector<Index>& offset = layout.offset;
+  s.flat.resize(static_cast<std::size_t>(offset[static_cast<std::size_t>(nv)]));
   tbb::parallel_for(tbb::blocked_range<Index>(0, nv, kParallelGrain), [&](const tbb::blocked_range<Index>& r) {
     for (Index v = r.begin(); v < r.end(); ++v) {
-      const auto first = s.flat.begin() + s.offset[static_cast<std::size_t>(v)];
+      const auto first = s.flat.begin() + offset[static_cast<std::size_t>(v)];
       auto end = first;
-      if (first == s.flat.begin() + s.offset[static_cast<std::size_t>(v) + 1]) continue;
+      if (first == s.flat.begin() + offset[static_cast<std::size_t>(v) + 1]) continue;
       const auto add = [&](Index k, const Vec3& g) {
         if (k < 0) return;
         auto it = std::find_if(first, end, [&](const auto& x) { return x.first == k; });
@@ -271,60 +327,105 @@ void vertex_volume_gradients(const FoamMesh& mesh, const std::vector<Index>& row
   });
 }
 
+/// Makes the region system's pattern of a layout whose gradients are `flat` (rows < k): per row,
+/// the vertices at its region, ascending; its distinct columns in the order they are first met
+/// going through those vertices, and each of their regions; and for every such (vertex, region)
+/// product, in that order, the column it adds to.
+void make_pattern(detail::VolumeLayout& layout, const std::vector<std::pair<Index, Vec3>>& flat, Index k) {
+  const std::vector<Index>& offset = layout.offset;
+  const auto nv = static_cast<Index>(offset.size()) - 1;
+  const auto rows = static_cast<std::size_t>(k);
+  layout.row_begin.assign(rows + 1, 0);
+  for (const auto& entry : flat) ++layout.row_begin[static_cast<std::size_t>(entry.first) + 1];
+  for (std::size_t r = 0; r < rows; ++r) layout.row_begin[r + 1] += layout.row_begin[r];
+  layout.row_vertex.resize(flat.size());
+  layout.slot_begin.assign(rows + 1, 0);
+  {
+    std::vector<Index> next(layout.row_begin.begin(), layout.row_begin.end() - 1);
+    for (Index v = 0; v < nv; ++v) {
+      const Index n = offset[static_cast<std::size_t>(v) + 1] - offset[static_cast<std::size_t>(v)];
+      for (Index i = offset[static_cast<std::size_t>(v)]; i < offset[static_cast<std::size_t>(v) + 1]; ++i) {
+        const auto r = static_cast<std::size_t>(flat[static_cast<std::size_t>(i)].first);
+        layout.row_vertex[static_cast<std::size_t>(next[r]++)] = v;
+        layout.slot_begin[r + 1] += n;
+      }
+    }
+  }
+  for (std::size_t r = 0; r < rows; ++r) layout.slot_begin[r + 1] += layout.slot_begin[r];
+  layout.slot.resize(static_cast<std::size_t>(layout.slot_begin[rows]));
+  std::vector<std::vector<Index>> cols(rows);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, rows, 16), [&](const tbb::blocked_range<std::size_t>& rr) {
+    for (std::size_t r = rr.begin(); r < rr.end(); ++r) {
+      auto& mine = cols[r];
+      Index* slot = layout.slot.data() + layout.slot_begin[r];
+      for (Index at = layout.row_begin[r]; at < layout.row_begin[r + 1]; ++at) {
+        const Index v = layout.row_vertex[static_cast<std::size_t>(at)];
+        for (Index j = offset[static_cast<std::size_t>(v)]; j < offset[static_cast<std::size_t>(v) + 1]; ++j) {
+          const Index c = flat[static_cast<std::size_t>(j)].first;
+          const auto it = std::find(mine.begin(), mine.end(), c);
+          if (it == mine.end()) {
+            *slot++ = ~static_cast<Index>(mine.size());
+            mine.push_back(c);
+          } else {
+            *slot++ = static_cast<Index>(it - mine.begin());
+          }
+        }
+      }
+    }
+  });
+  layout.col_begin.assign(rows + 1, 0);
+  for (std::size_t r = 0; r < rows; ++r) layout.col_begin[r + 1] = layout.col_begin[r] + static_cast<Index>(cols[r].size());
+  layout.col.clear();
+  layout.col.reserve(static_cast<std::size_t>(layout.col_begin[rows]));
+  for (const auto& c : cols) layout.col.insert(layout.col.end(), c.begin(), c.end());
+  layout.has_pattern = true;
+}
+
 /// The constraint-gradient correction: Δx_i = Σ_r λ_r ∂V_r/∂x_i / m_i with J M⁻¹ Jᵀ λ = ΔV, the
 /// mass-weighted least-norm displacement that meets every target to first order. Its fixed point
 /// is exactly the discrete constrained minimum (∇A = Σ λ ∇V), at junctions too.
-void gradient_correction(const FoamMesh& mesh, const std::vector<double>& vols, const std::vector<double>& mass,
+void gradient_correction(const FoamMesh& mesh, const std::vector<double>& vols, std::span<const double> mass,
                          VolumeSolver how, GradientScratch& scratch, std::vector<Vec3>& disp) {
   const RegionTable& regions = mesh.regions();
   const Label nr = static_cast<Label>(vols.size());
   const auto [row, closed] = closed_rows(regions, nr);
   const Index nv = mesh.vertex_slots();
   vertex_volume_gradients(mesh, row, mass, scratch);
-  const auto& offset = scratch.offset;
+  const auto& offset = scratch.layout->offset;
   const auto& flat = scratch.flat;
   // J M⁻¹ Jᵀ, one entry per (row, column) pair, summed over the vertices in index order (as a
   // list of every vertex's contributions would be summed): the same sums for any thread count.
-  // The rows are independent and are filled in parallel, each from the vertices at its region.
+  // The rows are independent and are filled in parallel, each from the vertices at its region,
+  // through the pattern of the layout (made once for it).
   const auto k = static_cast<Index>(closed.size());
-  std::vector<Index> row_begin(static_cast<std::size_t>(k) + 1, 0);
-  for (const auto& entry : flat) ++row_begin[static_cast<std::size_t>(entry.first) + 1];
-  for (Index r = 0; r < k; ++r) row_begin[static_cast<std::size_t>(r) + 1] += row_begin[static_cast<std::size_t>(r)];
-  // Per row, the vertices at its region, ascending.
-  std::vector<Index> row_vertex(flat.size());
-  {
-    std::vector<Index> next(row_begin.begin(), row_begin.end() - 1);
-    for (Index v = 0; v < nv; ++v) {
-      for (Index i = offset[static_cast<std::size_t>(v)]; i < offset[static_cast<std::size_t>(v) + 1]; ++i) {
-        row_vertex[static_cast<std::size_t>(next[static_cast<std::size_t>(flat[static_cast<std::size_t>(i)].first)]++)] = v;
-      }
-    }
-  }
-  // Per row, its (column, value) entries in the order the columns are first met.
-  std::vector<std::vector<std::pair<Index, double>>> entries(static_cast<std::size_t>(k));
+  detail::VolumeLayout& layout = *scratch.layout;
+  if (!layout.has_pattern) make_pattern(layout, flat, k);
+  std::vector<double> value(layout.col.size());
   tbb::parallel_for(tbb::blocked_range<Index>(0, k, 16), [&](const tbb::blocked_range<Index>& rows) {
     for (Index r = rows.begin(); r < rows.end(); ++r) {
-      auto& cols = entries[static_cast<std::size_t>(r)];
-      for (Index at = row_begin[static_cast<std::size_t>(r)]; at < row_begin[static_cast<std::size_t>(r) + 1]; ++at) {
-        const Index v = row_vertex[static_cast<std::size_t>(at)];
+      double* row_value = value.data() + layout.col_begin[static_cast<std::size_t>(r)];
+      const Index* slot = layout.slot.data() + layout.slot_begin[static_cast<std::size_t>(r)];
+      for (Index at = layout.row_begin[static_cast<std::size_t>(r)]; at < layout.row_begin[static_cast<std::size_t>(r) + 1]; ++at) {
+        const Index v = layout.row_vertex[static_cast<std::size_t>(at)];
         const auto b = static_cast<std::size_t>(offset[static_cast<std::size_t>(v)]);
         const auto e = static_cast<std::size_t>(offset[static_cast<std::size_t>(v) + 1]);
         std::size_t i = b;
         while (flat[i].first != r) ++i;
         for (std::size_t j = b; j < e; ++j) {
           const double x = flat[i].second.dot(flat[j].second) / mass[static_cast<std::size_t>(v)];
-          auto it = std::find_if(cols.begin(), cols.end(), [&](const auto& c) { return c.first == flat[j].first; });
-          if (it == cols.end()) cols.emplace_back(flat[j].first, x);
-          else it->second += x;
+          const Index to = *slot++;
+          if (to < 0) row_value[~to] = x;
+          else row_value[to] += x;
         }
       }
     }
   });
   std::vector<Eigen::Triplet<double>> trip;
-  trip.reserve(static_cast<std::size_t>(std::accumulate(entries.begin(), entries.end(), std::size_t{0},
-                                                        [](std::size_t n, const auto& c) { return n + c.size(); })));
+  trip.reserve(value.size());
   for (Index r = 0; r < k; ++r) {
-    for (const auto& [c, x] : entries[static_cast<std::size_t>(r)]) trip.emplace_back(r, c, x);
+    for (Index c = layout.col_begin[static_cast<std::size_t>(r)]; c < layout.col_begin[static_cast<std::size_t>(r) + 1]; ++c) {
+      trip.emplace_back(r, layout.col[static_cast<std::size_t>(c)], value[static_cast<std::size_t>(c)]);
+    }
   }
   const Eigen::VectorXd lambda = solve_region_system(mesh, closed, vols, trip, how);
   tbb::parallel_for(tbb::blocked_range<Index>(0, nv, kParallelGrain), [&](const tbb::blocked_range<Index>& r) {
@@ -344,20 +445,29 @@ void gradient_correction(const FoamMesh& mesh, const std::vector<double>& vols, 
 
 }  // namespace
 
-double correct_volumes(FoamMesh& mesh, const FlowSettings& settings, double dt) {
+double correct_volumes(FoamMesh& mesh, const FlowSettings& settings, double dt, const VolumeCorrectionCall& call) {
   std::vector<double> vols = region_volumes(mesh);
   double err = relative_error(mesh, vols);
   if (mesh.regions().closed().empty()) return 0.0;
+  const bool single_pass = call.single_pass;
+  const int passes = single_pass ? std::min(1, settings.volume_iterations) : settings.volume_iterations;
+  if (!(passes > 0 && err > settings.volume_tolerance)) return err;
   const Index nv = mesh.vertex_slots();
   std::vector<Vec3> disp(nv);
   std::vector<std::uint8_t> junction(nv, 0);
   std::vector<Sheet> sheets;
-  // Masses weight the displacement only; those of the uncorrected state serve every pass.
-  const std::vector<double> mass = settings.junction_rule == JunctionRule::ConstraintGradient
-                                       ? lumped_masses(mesh)
-                                       : std::vector<double>{};
+  // Masses weight the displacement only: the caller's, or those of the uncorrected state; the
+  // same serve every pass.
+  std::vector<double> own_mass;
+  std::span<const double> mass = call.masses;
+  if (settings.junction_rule == JunctionRule::ConstraintGradient && mass.size() != static_cast<std::size_t>(nv)) {
+    own_mass = lumped_masses(mesh);
+    mass = own_mass;
+  }
   GradientScratch scratch;
-  for (int pass = 0; pass < settings.volume_iterations && err > settings.volume_tolerance; ++pass) {
+  detail::VolumeLayout own_layout;
+  scratch.layout = call.cache != nullptr ? &call.cache->layout() : &own_layout;
+  for (int pass = 0; pass < passes && err > settings.volume_tolerance; ++pass) {
     if (settings.junction_rule == JunctionRule::ConstraintGradient) {
       gradient_correction(mesh, vols, mass, settings.volume_solver, scratch, disp);
     } else {
@@ -412,6 +522,7 @@ double correct_volumes(FoamMesh& mesh, const FlowSettings& settings, double dt) 
         if (dt > 0) vel[v] += disp[v] / dt;
       }
     });
+    if (single_pass) break;
     vols = region_volumes(mesh);
     err = relative_error(mesh, vols);
   }

@@ -135,6 +135,54 @@ TEST(VolumeCorrection, IterativeAndDirectSolvesAgree) {
   EXPECT_LT(worst, 1e-12);
 }
 
+TEST(VolumeCorrection, SinglePassReturnsTheErrorBeforeItAndLeavesASecondOrderOne) {
+  // The pass a sub-step before the last makes: Newton's first step, no re-measure.
+  GeneratedScene s = lattice_with_new_targets(4);
+  const double before = max_volume_drift(s.mesh);
+  ASSERT_NEAR(before, 0.005, 1e-3);
+  FlowSettings fs;
+  VolumeCorrectionCall call;
+  call.single_pass = true;
+  EXPECT_DOUBLE_EQ(correct_volumes(s.mesh, fs, 0.0, call), before);
+  const double after = max_volume_drift(s.mesh);
+  EXPECT_LT(after, 10 * before * before);
+  EXPECT_GT(after, fs.volume_tolerance);  // one pass, not the full iteration
+  s.mesh.validate();
+}
+
+TEST(VolumeCorrection, KeptLayoutAndGivenMassesChangeNothing) {
+  // A call with a cache kept from the calls before, and given the masses a call on its own
+  // computes itself, moves every vertex exactly as that call, also once a vertex stops taking
+  // part and the kept layout must be made again.
+  const GeneratedScene start = lattice_with_new_targets(4);
+  FoamMesh plain = start.mesh;
+  FoamMesh kept = start.mesh;
+  VolumeCorrectionCache cache;
+  const FlowSettings fs;
+  for (int round = 0; round < 3; ++round) {
+    if (round > 0) {
+      for (FoamMesh* m : {&plain, &kept}) {
+        for (Label r : m->regions().closed()) m->regions()[r].target_volume *= 1.001;
+      }
+    }
+    if (round == 2) {
+      plain.set_constrained(VertexId(0), true);
+      kept.set_constrained(VertexId(0), true);
+    }
+    const std::vector<double> mass = lumped_masses(kept);
+    VolumeCorrectionCall call;
+    call.masses = mass;
+    call.cache = &cache;
+    const Vec3 held = kept.position(VertexId(0));
+    EXPECT_EQ(correct_volumes(kept, fs, 0.0, call), correct_volumes(plain, fs, 0.0)) << round;
+    for (VertexId v : start.mesh.vertices()) ASSERT_EQ(kept.position(v), plain.position(v)) << round << " " << v.idx;
+    if (round == 2) {
+      EXPECT_EQ(kept.position(VertexId(0)), held);
+    }
+    EXPECT_LT(max_volume_drift(kept), fs.volume_tolerance) << round;
+  }
+}
+
 TEST(Flow, GravityAcceleratesTheCentreOfMassExactly) {
   // ∇A sums to zero over a mesh (translation invariance): the momentum change of one step from
   // rest is dt·M·g whatever the shape, without volume correction.
@@ -178,8 +226,23 @@ TEST(Flow, SubStepsAboveTheStabilityBound) {
   const StepReport r = flow_step(s.mesh, fs, [&](const std::string& l) { log.push_back(l); });
   EXPECT_GE(r.substeps, 4);
   EXPECT_EQ(log.size(), 1u);
+
   fs.adaptive_substeps = false;
   EXPECT_THROW(flow_step(s.mesh, fs), std::exception);
+}
+
+TEST(Flow, SubStepsOfALargeRegionSystemEndAtTheVolumeTolerance) {
+  // 1000 closed regions: the sub-steps before the last make one correction pass each, the last
+  // one iterates to the tolerance (seen without the limiter, which may shorten the corrected
+  // moves afterwards).
+  GeneratedScene s = lattice_with_new_targets(10);
+  FlowSettings fs;
+  fs.limiter = false;
+  fs.dt = 3 * stable_time_step(s.mesh, fs.surface_tension);
+  const StepReport r = flow_step(s.mesh, fs);
+  EXPECT_GE(r.substeps, 4);
+  EXPECT_LT(r.max_volume_error, fs.volume_tolerance);
+  EXPECT_LT(max_volume_drift(s.mesh), fs.volume_tolerance);
 }
 
 namespace {
