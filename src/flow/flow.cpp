@@ -192,7 +192,7 @@ StepReport flow_step(FoamMesh& mesh, const FlowSettings& s, const std::function<
   std::vector<Vec3> before;
   std::vector<double> shortest;  // per sub-step, when free vertices are slowed
   std::vector<Index> slowed;
-  VolumeCorrectionCache volume_cache;  // the sub-steps change positions only
+  VolumeCorrectionCache volume_cache;  // for sub-steps: they change positions only
   // Large region systems are corrected more cheaply in sub-steps (see FlowSettings::volume_iterations):
   // there the correction is a noticeable part of the step. Below, a pass costs little next to the
   // rest of a sub-step, and every sub-step iterates to the tolerance as a step on its own does.
@@ -236,7 +236,7 @@ StepReport flow_step(FoamMesh& mesh, const FlowSettings& s, const std::function<
     if (s.volume_correction) {
       t0 = Clock::now();
       VolumeCorrectionCall call;
-      call.cache = &volume_cache;
+      if (n > 1) call.cache = &volume_cache;
       if (large_system) {
         // Before the last sub-step, one pass: what it leaves is corrected with the next one's
         // error. The masses are the sub-step's own.

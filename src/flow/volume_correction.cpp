@@ -205,7 +205,7 @@ struct VolumeLayout {
   std::vector<Index> offset;
   std::vector<std::uint8_t> used;
   std::vector<Index> row;
-  // The region system's pattern (see make_pattern()), made with the first assembly on the layout:
+  // The region system's pattern (see assemble()), made with the first assembly on the layout:
   // per row r, the vertices at its region row_vertex[row_begin[r] .. row_begin[r + 1]), its
   // columns col[col_begin[r] .. col_begin[r + 1]), and for each of its products the column (its
   // place in the row) it adds to, slot[slot_begin[r] ..]: ~place where the product is the
@@ -327,20 +327,25 @@ void vertex_volume_gradients(const FoamMesh& mesh, const std::vector<Index>& row
   });
 }
 
-/// Makes the region system's pattern of a layout whose gradients are `flat` (rows < k): per row,
-/// the vertices at its region, ascending; its distinct columns in the order they are first met
-/// going through those vertices, and each of their regions; and for every such (vertex, region)
-/// product, in that order, the column it adds to.
-void make_pattern(detail::VolumeLayout& layout, const std::vector<std::pair<Index, Vec3>>& flat, Index k) {
+/// The entries of J M⁻¹ Jᵀ, row by row in the order of the layout's pattern (col_begin, col),
+/// for the gradients `flat` (rows < k). Each (row, column) entry is summed over the vertices in
+/// index order (as a list of every vertex's contributions would be summed): the same sums for any
+/// thread count. The rows are independent and are filled in parallel, each from the vertices at
+/// its region. The first assembly on a layout makes the pattern as it goes (per row, the vertices
+/// at its region, ascending; its columns in the order they are first met; the column of each
+/// product); the later ones follow it.
+std::vector<double> assemble(detail::VolumeLayout& layout, const std::vector<std::pair<Index, Vec3>>& flat,
+                             std::span<const double> mass, Index k) {
   const std::vector<Index>& offset = layout.offset;
   const auto nv = static_cast<Index>(offset.size()) - 1;
   const auto rows = static_cast<std::size_t>(k);
-  layout.row_begin.assign(rows + 1, 0);
-  for (const auto& entry : flat) ++layout.row_begin[static_cast<std::size_t>(entry.first) + 1];
-  for (std::size_t r = 0; r < rows; ++r) layout.row_begin[r + 1] += layout.row_begin[r];
-  layout.row_vertex.resize(flat.size());
-  layout.slot_begin.assign(rows + 1, 0);
-  {
+  const bool make = !layout.has_pattern;
+  if (make) {
+    layout.row_begin.assign(rows + 1, 0);
+    for (const auto& entry : flat) ++layout.row_begin[static_cast<std::size_t>(entry.first) + 1];
+    for (std::size_t r = 0; r < rows; ++r) layout.row_begin[r + 1] += layout.row_begin[r];
+    layout.row_vertex.resize(flat.size());
+    layout.slot_begin.assign(rows + 1, 0);
     std::vector<Index> next(layout.row_begin.begin(), layout.row_begin.end() - 1);
     for (Index v = 0; v < nv; ++v) {
       const Index n = offset[static_cast<std::size_t>(v) + 1] - offset[static_cast<std::size_t>(v)];
@@ -350,35 +355,58 @@ void make_pattern(detail::VolumeLayout& layout, const std::vector<std::pair<Inde
         layout.slot_begin[r + 1] += n;
       }
     }
+    for (std::size_t r = 0; r < rows; ++r) layout.slot_begin[r + 1] += layout.slot_begin[r];
+    layout.slot.resize(static_cast<std::size_t>(layout.slot_begin[rows]));
   }
-  for (std::size_t r = 0; r < rows; ++r) layout.slot_begin[r + 1] += layout.slot_begin[r];
-  layout.slot.resize(static_cast<std::size_t>(layout.slot_begin[rows]));
-  std::vector<std::vector<Index>> cols(rows);
+  // While the pattern is made: per row, its columns and their entries.
+  std::vector<std::vector<Index>> cols(make ? rows : 0);
+  std::vector<std::vector<double>> made(make ? rows : 0);
+  std::vector<double> value(make ? 0 : layout.col.size());
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, rows, 16), [&](const tbb::blocked_range<std::size_t>& rr) {
     for (std::size_t r = rr.begin(); r < rr.end(); ++r) {
-      auto& mine = cols[r];
       Index* slot = layout.slot.data() + layout.slot_begin[r];
       for (Index at = layout.row_begin[r]; at < layout.row_begin[r + 1]; ++at) {
         const Index v = layout.row_vertex[static_cast<std::size_t>(at)];
-        for (Index j = offset[static_cast<std::size_t>(v)]; j < offset[static_cast<std::size_t>(v) + 1]; ++j) {
-          const Index c = flat[static_cast<std::size_t>(j)].first;
-          const auto it = std::find(mine.begin(), mine.end(), c);
-          if (it == mine.end()) {
-            *slot++ = ~static_cast<Index>(mine.size());
-            mine.push_back(c);
+        const auto b = static_cast<std::size_t>(offset[static_cast<std::size_t>(v)]);
+        const auto e = static_cast<std::size_t>(offset[static_cast<std::size_t>(v) + 1]);
+        std::size_t i = b;
+        while (static_cast<std::size_t>(flat[i].first) != r) ++i;
+        for (std::size_t j = b; j < e; ++j) {
+          const double x = flat[i].second.dot(flat[j].second) / mass[static_cast<std::size_t>(v)];
+          Index to;  // the entry's place in the row, ~place where this product is its first
+          if (make) {
+            const auto it = std::find(cols[r].begin(), cols[r].end(), flat[j].first);
+            if (it == cols[r].end()) {
+              to = ~static_cast<Index>(cols[r].size());
+              cols[r].push_back(flat[j].first);
+              made[r].push_back(0.0);
+            } else {
+              to = static_cast<Index>(it - cols[r].begin());
+            }
+            *slot++ = to;
           } else {
-            *slot++ = static_cast<Index>(it - mine.begin());
+            to = *slot++;
           }
+          double* row_value = make ? made[r].data() : value.data() + layout.col_begin[r];
+          if (to < 0) row_value[~to] = x;
+          else row_value[to] += x;
         }
       }
     }
   });
-  layout.col_begin.assign(rows + 1, 0);
-  for (std::size_t r = 0; r < rows; ++r) layout.col_begin[r + 1] = layout.col_begin[r] + static_cast<Index>(cols[r].size());
-  layout.col.clear();
-  layout.col.reserve(static_cast<std::size_t>(layout.col_begin[rows]));
-  for (const auto& c : cols) layout.col.insert(layout.col.end(), c.begin(), c.end());
-  layout.has_pattern = true;
+  if (make) {
+    layout.col_begin.assign(rows + 1, 0);
+    for (std::size_t r = 0; r < rows; ++r) layout.col_begin[r + 1] = layout.col_begin[r] + static_cast<Index>(cols[r].size());
+    layout.col.clear();
+    layout.col.reserve(static_cast<std::size_t>(layout.col_begin[rows]));
+    value.reserve(static_cast<std::size_t>(layout.col_begin[rows]));
+    for (std::size_t r = 0; r < rows; ++r) {
+      layout.col.insert(layout.col.end(), cols[r].begin(), cols[r].end());
+      value.insert(value.end(), made[r].begin(), made[r].end());
+    }
+    layout.has_pattern = true;
+  }
+  return value;
 }
 
 /// The constraint-gradient correction: Δx_i = Σ_r λ_r ∂V_r/∂x_i / m_i with J M⁻¹ Jᵀ λ = ΔV, the
@@ -393,33 +421,10 @@ void gradient_correction(const FoamMesh& mesh, const std::vector<double>& vols, 
   vertex_volume_gradients(mesh, row, mass, scratch);
   const auto& offset = scratch.layout->offset;
   const auto& flat = scratch.flat;
-  // J M⁻¹ Jᵀ, one entry per (row, column) pair, summed over the vertices in index order (as a
-  // list of every vertex's contributions would be summed): the same sums for any thread count.
-  // The rows are independent and are filled in parallel, each from the vertices at its region,
-  // through the pattern of the layout (made once for it).
+  // J M⁻¹ Jᵀ (see assemble()).
   const auto k = static_cast<Index>(closed.size());
   detail::VolumeLayout& layout = *scratch.layout;
-  if (!layout.has_pattern) make_pattern(layout, flat, k);
-  std::vector<double> value(layout.col.size());
-  tbb::parallel_for(tbb::blocked_range<Index>(0, k, 16), [&](const tbb::blocked_range<Index>& rows) {
-    for (Index r = rows.begin(); r < rows.end(); ++r) {
-      double* row_value = value.data() + layout.col_begin[static_cast<std::size_t>(r)];
-      const Index* slot = layout.slot.data() + layout.slot_begin[static_cast<std::size_t>(r)];
-      for (Index at = layout.row_begin[static_cast<std::size_t>(r)]; at < layout.row_begin[static_cast<std::size_t>(r) + 1]; ++at) {
-        const Index v = layout.row_vertex[static_cast<std::size_t>(at)];
-        const auto b = static_cast<std::size_t>(offset[static_cast<std::size_t>(v)]);
-        const auto e = static_cast<std::size_t>(offset[static_cast<std::size_t>(v) + 1]);
-        std::size_t i = b;
-        while (flat[i].first != r) ++i;
-        for (std::size_t j = b; j < e; ++j) {
-          const double x = flat[i].second.dot(flat[j].second) / mass[static_cast<std::size_t>(v)];
-          const Index to = *slot++;
-          if (to < 0) row_value[~to] = x;
-          else row_value[to] += x;
-        }
-      }
-    }
-  });
+  const std::vector<double> value = assemble(layout, flat, mass, k);
   std::vector<Eigen::Triplet<double>> trip;
   trip.reserve(value.size());
   for (Index r = 0; r < k; ++r) {

@@ -333,9 +333,6 @@ RunResult Driver::go(bool fresh) {
         tr = track(st_.mesh, ts);
       }
       fr = flow_step(st_.mesh, scene_.flow, flow_log);
-      // The limiter's kept arrays are not needed while the tracker runs: released, that memory
-      // serves the tracker's arrays instead of adding to them.
-      release_limiter_workspace();
       const std::string bad = non_finite(st_.mesh);
       if (!bad.empty()) throw SimulationError(bad + " after the step");
       if (validate) st_.mesh.validate(vo);
