@@ -212,6 +212,9 @@ struct VolumeLayout {
   // column's first, which sets the entry instead.
   bool has_pattern = false;
   std::vector<Index> row_begin, row_vertex, col_begin, col, slot_begin, slot;
+  // The fill's plan (see make_fill_plan()), made for a kept layout only; empty until then.
+  std::vector<Index> plan_begin;
+  std::vector<std::int8_t> plan;
 };
 
 }  // namespace detail
@@ -234,8 +237,53 @@ struct GradientScratch {
   /// the first pass.
   detail::VolumeLayout* layout = nullptr;
   bool layout_ready = false;
+  bool kept = false;  ///< the layout is kept across calls (and worth a fill plan)
   std::vector<std::pair<Index, Vec3>> flat;
 };
+
+/// Plan codes: which entry of its vertex a face side adds to (kFirstEntry + e where it is entry
+/// e's first contribution, which sets it), or -1 where the side's region is not closed.
+constexpr std::int8_t kFirstEntry = 64;
+
+/// Makes layout.plan_begin and layout.plan: per used vertex, two codes per face of its face list
+/// (back, then front), in the order the fill visits them.
+void make_fill_plan(const FoamMesh& mesh, const std::vector<Index>& row, detail::VolumeLayout& layout) {
+  const auto nv = static_cast<Index>(layout.offset.size()) - 1;
+  const Label nr = static_cast<Label>(row.size());
+  const auto labels = mesh.face_labels();
+  const auto row_of = [&](Label l) -> Index { return l >= 0 && l < nr ? row[static_cast<std::size_t>(l)] : -1; };
+  layout.plan_begin.assign(static_cast<std::size_t>(nv) + 1, 0);
+  for (Index v = 0; v < nv; ++v) {
+    const bool has = layout.offset[static_cast<std::size_t>(v) + 1] > layout.offset[static_cast<std::size_t>(v)];
+    layout.plan_begin[static_cast<std::size_t>(v) + 1] =
+        layout.plan_begin[static_cast<std::size_t>(v)] + (has ? static_cast<Index>(mesh.vertex_faces(VertexId(v)).size()) : 0);
+  }
+  layout.plan.assign(2 * static_cast<std::size_t>(layout.plan_begin.back()), -1);
+  tbb::parallel_for(tbb::blocked_range<Index>(0, nv, kParallelGrain), [&](const tbb::blocked_range<Index>& r) {
+    std::vector<Index> seen;
+    for (Index v = r.begin(); v < r.end(); ++v) {
+      if (layout.plan_begin[static_cast<std::size_t>(v) + 1] == layout.plan_begin[static_cast<std::size_t>(v)]) continue;
+      std::int8_t* code = layout.plan.data() + 2 * static_cast<std::size_t>(layout.plan_begin[static_cast<std::size_t>(v)]);
+      seen.clear();
+      for (Index f : mesh.vertex_faces(VertexId(v))) {
+        const FaceLabels l = labels[static_cast<std::size_t>(f)];
+        for (const Index k : {row_of(l.back), row_of(l.front)}) {
+          if (k >= 0) {
+            const auto it = std::find(seen.begin(), seen.end(), k);
+            if (it == seen.end()) {
+              PLATEAU_ASSERT(seen.size() < static_cast<std::size_t>(kFirstEntry), "more than 64 closed regions at a vertex");
+              *code = static_cast<std::int8_t>(kFirstEntry + static_cast<int>(seen.size()));
+              seen.push_back(k);
+            } else {
+              *code = static_cast<std::int8_t>(it - seen.begin());
+            }
+          }
+          ++code;
+        }
+      }
+    }
+  });
+}
 
 /// Fills s.flat (and the layout, if it must be made): per-vertex volume gradients ∂V_r/∂x_i = (1/3) Σ ± A_f n̂_f over the
 /// faces of i bounding r (+ when r is the face's back), for every closed region r (row[r] >= 0)
@@ -280,6 +328,7 @@ void vertex_volume_gradients(const FoamMesh& mesh, const std::vector<Index>& row
     if (!same) {
       layout.offset.clear();
       layout.has_pattern = false;
+      layout.plan_begin.clear();
     }
     s.layout_ready = true;
   }
@@ -306,6 +355,33 @@ void vertex_volume_gradients(const FoamMesh& mesh, const std::vector<Index>& row
   }
   const std::vector<Index>& offset = layout.offset;
   s.flat.resize(static_cast<std::size_t>(offset[static_cast<std::size_t>(nv)]));
+  if (s.kept) {
+    // A layout kept across calls: the fill follows its plan, made once (which entry each face's
+    // back and front add to, as the search below would find them).
+    if (layout.plan_begin.size() != static_cast<std::size_t>(nv) + 1) make_fill_plan(mesh, row, layout);
+    tbb::parallel_for(tbb::blocked_range<Index>(0, nv, kParallelGrain), [&](const tbb::blocked_range<Index>& r) {
+      for (Index v = r.begin(); v < r.end(); ++v) {
+        const std::int8_t* code = layout.plan.data() + 2 * static_cast<std::size_t>(layout.plan_begin[static_cast<std::size_t>(v)]);
+        if (layout.plan_begin[static_cast<std::size_t>(v) + 1] == layout.plan_begin[static_cast<std::size_t>(v)]) continue;
+        auto* first = s.flat.data() + offset[static_cast<std::size_t>(v)];
+        for (Index f : mesh.vertex_faces(VertexId(v))) {
+          const Vec3& g = s.face_share[static_cast<std::size_t>(f)];
+          for (int side = 0; side < 2; ++side, ++code) {
+            if (*code < 0) continue;
+            if (*code >= kFirstEntry) {
+              const FaceLabels l = labels[static_cast<std::size_t>(f)];
+              first[*code - kFirstEntry] = {row_of(side == 0 ? l.back : l.front), side == 0 ? g : Vec3(-g)};
+            } else if (side == 0) {
+              first[*code].second += g;
+            } else {
+              first[*code].second += -g;
+            }
+          }
+        }
+      }
+    });
+    return;
+  }
   tbb::parallel_for(tbb::blocked_range<Index>(0, nv, kParallelGrain), [&](const tbb::blocked_range<Index>& r) {
     for (Index v = r.begin(); v < r.end(); ++v) {
       const auto first = s.flat.begin() + offset[static_cast<std::size_t>(v)];
@@ -472,6 +548,7 @@ double correct_volumes(FoamMesh& mesh, const FlowSettings& settings, double dt, 
   GradientScratch scratch;
   detail::VolumeLayout own_layout;
   scratch.layout = call.cache != nullptr ? &call.cache->layout() : &own_layout;
+  scratch.kept = call.cache != nullptr;
   for (int pass = 0; pass < passes && err > settings.volume_tolerance; ++pass) {
     if (settings.junction_rule == JunctionRule::ConstraintGradient) {
       gradient_correction(mesh, vols, mass, settings.volume_solver, scratch, disp);
