@@ -135,8 +135,9 @@ struct VolumeLayout;
 
 /// What correct_volumes() can keep from one call to the next while the connectivity, the face
 /// labels and the closed regions stay the same (the sub-steps of one flow step): which closed
-/// regions each vertex's volume gradients are for. A few bytes a vertex. It is checked against
-/// the vertices' state on every use and rebuilt if that changed.
+/// regions each vertex's volume gradients are for, the plan that fills them, and the region
+/// system's sparsity pattern; some tens of bytes a vertex. Which vertices take part and the closed
+/// regions are checked on every use, and all of it is made again if they changed.
 class VolumeCorrectionCache {
  public:
   VolumeCorrectionCache();

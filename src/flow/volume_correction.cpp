@@ -285,9 +285,9 @@ void make_fill_plan(const FoamMesh& mesh, const std::vector<Index>& row, detail:
   });
 }
 
-/// Fills s.flat (and the layout, if it must be made): per-vertex volume gradients ∂V_r/∂x_i = (1/3) Σ ± A_f n̂_f over the
-/// faces of i bounding r (+ when r is the face's back), for every closed region r (row[r] >= 0)
-/// at every free vertex with positive mass.
+/// Fills s.flat (and the layout, if it must be made): per-vertex volume gradients
+/// ∂V_r/∂x_i = (1/3) Σ ± A_f n̂_f over the faces of i bounding r (+ when r is the face's back), for
+/// every closed region r (row[r] >= 0) at every free vertex with positive mass.
 void vertex_volume_gradients(const FoamMesh& mesh, const std::vector<Index>& row, std::span<const double> mass,
                              GradientScratch& s) {
   const Index nv = mesh.vertex_slots();
