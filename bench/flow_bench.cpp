@@ -58,7 +58,9 @@ void time_lattice_correction(::benchmark::State& state, const Call& make_call) {
 
 /// The same on a lattice (a call on its own: every pass to the tolerance).
 void BM_CorrectVolumesLattice(::benchmark::State& state) {
-  time_lattice_correction(state, [](const std::vector<double>&, VolumeCorrectionCache&) { return VolumeCorrectionCall{}; });
+  time_lattice_correction(state, [](const std::vector<double>&, VolumeCorrectionCache&) {
+    return VolumeCorrectionCall{};
+  });
 }
 BENCHMARK(BM_CorrectVolumesLattice)->Arg(8)->Arg(17)->Unit(::benchmark::kMillisecond);
 
@@ -66,13 +68,14 @@ BENCHMARK(BM_CorrectVolumesLattice)->Arg(8)->Arg(17)->Unit(::benchmark::kMillise
 /// flow_step() makes it for a large region system from its second sub-step on: with the flow's
 /// masses and the kept layout.
 void BM_CorrectVolumesLatticeOnePass(::benchmark::State& state) {
-  time_lattice_correction(state, [](const std::vector<double>& masses, VolumeCorrectionCache& cache) {
-    VolumeCorrectionCall call;
-    call.single_pass = true;
-    call.masses = masses;
-    call.cache = &cache;
-    return call;
-  });
+  time_lattice_correction(state,
+                          [](const std::vector<double>& masses, VolumeCorrectionCache& cache) {
+                            VolumeCorrectionCall call;
+                            call.single_pass = true;
+                            call.masses = masses;
+                            call.cache = &cache;
+                            return call;
+                          });
 }
 BENCHMARK(BM_CorrectVolumesLatticeOnePass)->Arg(8)->Arg(17)->Unit(::benchmark::kMillisecond);
 

@@ -167,7 +167,8 @@ struct VolumeCorrectionCall {
 /// settings.volume_iterations passes until the relative error is below settings.volume_tolerance.
 /// Velocities change by displacement / dt when dt > 0. Returns the max relative volume error
 /// afterwards (see VolumeCorrectionCall::single_pass).
-double correct_volumes(FoamMesh& mesh, const FlowSettings& settings, double dt, const VolumeCorrectionCall& call = {});
+double correct_volumes(FoamMesh& mesh, const FlowSettings& settings, double dt,
+                       const VolumeCorrectionCall& call = {});
 
 /// One time step of length settings.dt (possibly in several sub-steps). Constrained vertices
 /// move by their own velocity (scripted motion; zero = pinned); free vertices follow the flow.

@@ -193,10 +193,12 @@ StepReport flow_step(FoamMesh& mesh, const FlowSettings& s, const std::function<
   std::vector<double> shortest;  // per sub-step, when free vertices are slowed
   std::vector<Index> slowed;
   VolumeCorrectionCache volume_cache;  // for sub-steps: they change positions only
-  // Large region systems are corrected more cheaply in sub-steps (see FlowSettings::volume_iterations):
-  // there the correction is a noticeable part of the step. Below, a pass costs little next to the
-  // rest of a sub-step, and every sub-step iterates to the tolerance as a step on its own does.
-  const bool large_system = static_cast<std::ptrdiff_t>(mesh.regions().closed().size()) >= kIterativeVolumeSolveFrom;
+  // Large region systems are corrected more cheaply in sub-steps (see
+  // FlowSettings::volume_iterations): there the correction is a noticeable part of the step. Below,
+  // a pass costs little next to the rest of a sub-step, and every sub-step iterates to the
+  // tolerance as a step on its own does.
+  const bool large_system =
+      static_cast<std::ptrdiff_t>(mesh.regions().closed().size()) >= kIterativeVolumeSolveFrom;
   rep.timings.other += ms_since(t_start);
   for (int sub = 0; sub < n; ++sub) {
     auto t0 = Clock::now();

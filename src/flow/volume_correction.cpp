@@ -5,14 +5,14 @@
 // (back) and b (front) then moves along its normal, back → front, by d_a - d_b. Junction
 // vertices have no single normal: JunctionRule picks their displacement. The correction is
 // first-order, so it is repeated until the relative error is below the tolerance.
-#include <Eigen/Dense>
-#include <Eigen/Sparse>
-#include <Eigen/IterativeLinearSolvers>
-#include <Eigen/SparseCholesky>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_reduce.h>
 
+#include <Eigen/Dense>
+#include <Eigen/IterativeLinearSolvers>
+#include <Eigen/Sparse>
+#include <Eigen/SparseCholesky>
 #include <algorithm>
 #include <cmath>
 #include <map>
@@ -219,7 +219,8 @@ struct VolumeLayout {
 
 }  // namespace detail
 
-VolumeCorrectionCache::VolumeCorrectionCache() : layout_(std::make_unique<detail::VolumeLayout>()) {}
+VolumeCorrectionCache::VolumeCorrectionCache()
+    : layout_(std::make_unique<detail::VolumeLayout>()) {}
 VolumeCorrectionCache::~VolumeCorrectionCache() = default;
 VolumeCorrectionCache::VolumeCorrectionCache(VolumeCorrectionCache&&) noexcept = default;
 VolumeCorrectionCache& VolumeCorrectionCache::operator=(VolumeCorrectionCache&&) noexcept = default;
@@ -247,49 +248,60 @@ constexpr std::int8_t kFirstEntry = 64;
 
 /// Makes layout.plan_begin and layout.plan: per used vertex, two codes per face of its face list
 /// (back, then front), in the order the fill visits them.
-void make_fill_plan(const FoamMesh& mesh, const std::vector<Index>& row, detail::VolumeLayout& layout) {
+void make_fill_plan(const FoamMesh& mesh, const std::vector<Index>& row,
+                    detail::VolumeLayout& layout) {
   const auto nv = static_cast<Index>(layout.offset.size()) - 1;
   const Label nr = static_cast<Label>(row.size());
   const auto labels = mesh.face_labels();
-  const auto row_of = [&](Label l) -> Index { return l >= 0 && l < nr ? row[static_cast<std::size_t>(l)] : -1; };
+  const auto row_of = [&](Label l) -> Index {
+    return l >= 0 && l < nr ? row[static_cast<std::size_t>(l)] : -1;
+  };
   layout.plan_begin.assign(static_cast<std::size_t>(nv) + 1, 0);
   for (Index v = 0; v < nv; ++v) {
-    const bool has = layout.offset[static_cast<std::size_t>(v) + 1] > layout.offset[static_cast<std::size_t>(v)];
+    const bool has =
+        layout.offset[static_cast<std::size_t>(v) + 1] > layout.offset[static_cast<std::size_t>(v)];
     layout.plan_begin[static_cast<std::size_t>(v) + 1] =
-        layout.plan_begin[static_cast<std::size_t>(v)] + (has ? static_cast<Index>(mesh.vertex_faces(VertexId(v)).size()) : 0);
+        layout.plan_begin[static_cast<std::size_t>(v)] +
+        (has ? static_cast<Index>(mesh.vertex_faces(VertexId(v)).size()) : 0);
   }
   layout.plan.assign(2 * static_cast<std::size_t>(layout.plan_begin.back()), -1);
-  tbb::parallel_for(tbb::blocked_range<Index>(0, nv, kParallelGrain), [&](const tbb::blocked_range<Index>& r) {
-    std::vector<Index> seen;
-    for (Index v = r.begin(); v < r.end(); ++v) {
-      if (layout.plan_begin[static_cast<std::size_t>(v) + 1] == layout.plan_begin[static_cast<std::size_t>(v)]) continue;
-      std::int8_t* code = layout.plan.data() + 2 * static_cast<std::size_t>(layout.plan_begin[static_cast<std::size_t>(v)]);
-      seen.clear();
-      for (Index f : mesh.vertex_faces(VertexId(v))) {
-        const FaceLabels l = labels[static_cast<std::size_t>(f)];
-        for (const Index k : {row_of(l.back), row_of(l.front)}) {
-          if (k >= 0) {
-            const auto it = std::find(seen.begin(), seen.end(), k);
-            if (it == seen.end()) {
-              PLATEAU_ASSERT(seen.size() < static_cast<std::size_t>(kFirstEntry), "more than 64 closed regions at a vertex");
-              *code = static_cast<std::int8_t>(kFirstEntry + static_cast<int>(seen.size()));
-              seen.push_back(k);
-            } else {
-              *code = static_cast<std::int8_t>(it - seen.begin());
+  tbb::parallel_for(
+      tbb::blocked_range<Index>(0, nv, kParallelGrain), [&](const tbb::blocked_range<Index>& r) {
+        std::vector<Index> seen;
+        for (Index v = r.begin(); v < r.end(); ++v) {
+          if (layout.plan_begin[static_cast<std::size_t>(v) + 1] ==
+              layout.plan_begin[static_cast<std::size_t>(v)])
+            continue;
+          std::int8_t* code =
+              layout.plan.data() +
+              2 * static_cast<std::size_t>(layout.plan_begin[static_cast<std::size_t>(v)]);
+          seen.clear();
+          for (Index f : mesh.vertex_faces(VertexId(v))) {
+            const FaceLabels l = labels[static_cast<std::size_t>(f)];
+            for (const Index k : {row_of(l.back), row_of(l.front)}) {
+              if (k >= 0) {
+                const auto it = std::find(seen.begin(), seen.end(), k);
+                if (it == seen.end()) {
+                  PLATEAU_ASSERT(seen.size() < static_cast<std::size_t>(kFirstEntry),
+                                 "more than 64 closed regions at a vertex");
+                  *code = static_cast<std::int8_t>(kFirstEntry + static_cast<int>(seen.size()));
+                  seen.push_back(k);
+                } else {
+                  *code = static_cast<std::int8_t>(it - seen.begin());
+                }
+              }
+              ++code;
             }
           }
-          ++code;
         }
-      }
-    }
-  });
+      });
 }
 
 /// Fills s.flat (and the layout, if it must be made): per-vertex volume gradients
 /// ∂V_r/∂x_i = (1/3) Σ ± A_f n̂_f over the faces of i bounding r (+ when r is the face's back), for
 /// every closed region r (row[r] >= 0) at every free vertex with positive mass.
-void vertex_volume_gradients(const FoamMesh& mesh, const std::vector<Index>& row, std::span<const double> mass,
-                             GradientScratch& s) {
+void vertex_volume_gradients(const FoamMesh& mesh, const std::vector<Index>& row,
+                             std::span<const double> mass, GradientScratch& s) {
   const Index nv = mesh.vertex_slots();
   const Index nf = mesh.face_slots();
   const Label nr = static_cast<Label>(row.size());
@@ -320,7 +332,8 @@ void vertex_volume_gradients(const FoamMesh& mesh, const std::vector<Index>& row
       same = tbb::parallel_reduce(
           tbb::blocked_range<Index>(0, nv, 4096), true,
           [&](const tbb::blocked_range<Index>& r, bool ok) {
-            for (Index v = r.begin(); v < r.end() && ok; ++v) ok = (layout.used[static_cast<std::size_t>(v)] != 0) == used(v);
+            for (Index v = r.begin(); v < r.end() && ok; ++v)
+              ok = (layout.used[static_cast<std::size_t>(v)] != 0) == used(v);
             return ok;
           },
           [](bool a, bool b) { return a && b; });
@@ -351,35 +364,43 @@ void vertex_volume_gradients(const FoamMesh& mesh, const std::vector<Index>& row
         layout.offset[static_cast<std::size_t>(v) + 1] = static_cast<Index>(seen.size());
       }
     });
-    for (Index v = 0; v < nv; ++v) layout.offset[static_cast<std::size_t>(v) + 1] += layout.offset[static_cast<std::size_t>(v)];
+    for (Index v = 0; v < nv; ++v)
+      layout.offset[static_cast<std::size_t>(v) + 1] += layout.offset[static_cast<std::size_t>(v)];
   }
   const std::vector<Index>& offset = layout.offset;
   s.flat.resize(static_cast<std::size_t>(offset[static_cast<std::size_t>(nv)]));
   if (s.kept) {
     // A layout kept across calls: the fill follows its plan, made once (which entry each face's
     // back and front add to, as the search below would find them).
-    if (layout.plan_begin.size() != static_cast<std::size_t>(nv) + 1) make_fill_plan(mesh, row, layout);
-    tbb::parallel_for(tbb::blocked_range<Index>(0, nv, kParallelGrain), [&](const tbb::blocked_range<Index>& r) {
-      for (Index v = r.begin(); v < r.end(); ++v) {
-        const std::int8_t* code = layout.plan.data() + 2 * static_cast<std::size_t>(layout.plan_begin[static_cast<std::size_t>(v)]);
-        if (layout.plan_begin[static_cast<std::size_t>(v) + 1] == layout.plan_begin[static_cast<std::size_t>(v)]) continue;
-        auto* first = s.flat.data() + offset[static_cast<std::size_t>(v)];
-        for (Index f : mesh.vertex_faces(VertexId(v))) {
-          const Vec3& g = s.face_share[static_cast<std::size_t>(f)];
-          for (int side = 0; side < 2; ++side, ++code) {
-            if (*code < 0) continue;
-            if (*code >= kFirstEntry) {
-              const FaceLabels l = labels[static_cast<std::size_t>(f)];
-              first[*code - kFirstEntry] = {row_of(side == 0 ? l.back : l.front), side == 0 ? g : Vec3(-g)};
-            } else if (side == 0) {
-              first[*code].second += g;
-            } else {
-              first[*code].second += -g;
+    if (layout.plan_begin.size() != static_cast<std::size_t>(nv) + 1)
+      make_fill_plan(mesh, row, layout);
+    tbb::parallel_for(
+        tbb::blocked_range<Index>(0, nv, kParallelGrain), [&](const tbb::blocked_range<Index>& r) {
+          for (Index v = r.begin(); v < r.end(); ++v) {
+            const std::int8_t* code =
+                layout.plan.data() +
+                2 * static_cast<std::size_t>(layout.plan_begin[static_cast<std::size_t>(v)]);
+            if (layout.plan_begin[static_cast<std::size_t>(v) + 1] ==
+                layout.plan_begin[static_cast<std::size_t>(v)])
+              continue;
+            auto* first = s.flat.data() + offset[static_cast<std::size_t>(v)];
+            for (Index f : mesh.vertex_faces(VertexId(v))) {
+              const Vec3& g = s.face_share[static_cast<std::size_t>(f)];
+              for (int side = 0; side < 2; ++side, ++code) {
+                if (*code < 0) continue;
+                if (*code >= kFirstEntry) {
+                  const FaceLabels l = labels[static_cast<std::size_t>(f)];
+                  first[*code - kFirstEntry] = {row_of(side == 0 ? l.back : l.front),
+                                                side == 0 ? g : Vec3(-g)};
+                } else if (side == 0) {
+                  first[*code].second += g;
+                } else {
+                  first[*code].second += -g;
+                }
+              }
             }
           }
-        }
-      }
-    });
+        });
     return;
   }
   tbb::parallel_for(tbb::blocked_range<Index>(0, nv, kParallelGrain), [&](const tbb::blocked_range<Index>& r) {
@@ -410,7 +431,8 @@ void vertex_volume_gradients(const FoamMesh& mesh, const std::vector<Index>& row
 /// its region. The first assembly on a layout makes the pattern as it goes (per row, the vertices
 /// at its region, ascending; its columns in the order they are first met; the column of each
 /// product); the later ones follow it.
-std::vector<double> assemble(detail::VolumeLayout& layout, const std::vector<std::pair<Index, Vec3>>& flat,
+std::vector<double> assemble(detail::VolumeLayout& layout,
+                             const std::vector<std::pair<Index, Vec3>>& flat,
                              std::span<const double> mass, Index k) {
   const std::vector<Index>& offset = layout.offset;
   const auto nv = static_cast<Index>(offset.size()) - 1;
@@ -425,7 +447,8 @@ std::vector<double> assemble(detail::VolumeLayout& layout, const std::vector<std
     std::vector<Index> next(layout.row_begin.begin(), layout.row_begin.end() - 1);
     for (Index v = 0; v < nv; ++v) {
       const Index n = offset[static_cast<std::size_t>(v) + 1] - offset[static_cast<std::size_t>(v)];
-      for (Index i = offset[static_cast<std::size_t>(v)]; i < offset[static_cast<std::size_t>(v) + 1]; ++i) {
+      for (Index i = offset[static_cast<std::size_t>(v)];
+           i < offset[static_cast<std::size_t>(v) + 1]; ++i) {
         const auto r = static_cast<std::size_t>(flat[static_cast<std::size_t>(i)].first);
         layout.row_vertex[static_cast<std::size_t>(next[r]++)] = v;
         layout.slot_begin[r + 1] += n;
@@ -438,41 +461,46 @@ std::vector<double> assemble(detail::VolumeLayout& layout, const std::vector<std
   std::vector<std::vector<Index>> cols(make ? rows : 0);
   std::vector<std::vector<double>> made(make ? rows : 0);
   std::vector<double> value(make ? 0 : layout.col.size());
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, rows, 16), [&](const tbb::blocked_range<std::size_t>& rr) {
-    for (std::size_t r = rr.begin(); r < rr.end(); ++r) {
-      Index* slot = layout.slot.data() + layout.slot_begin[r];
-      for (Index at = layout.row_begin[r]; at < layout.row_begin[r + 1]; ++at) {
-        const Index v = layout.row_vertex[static_cast<std::size_t>(at)];
-        const auto b = static_cast<std::size_t>(offset[static_cast<std::size_t>(v)]);
-        const auto e = static_cast<std::size_t>(offset[static_cast<std::size_t>(v) + 1]);
-        std::size_t i = b;
-        while (static_cast<std::size_t>(flat[i].first) != r) ++i;
-        for (std::size_t j = b; j < e; ++j) {
-          const double x = flat[i].second.dot(flat[j].second) / mass[static_cast<std::size_t>(v)];
-          Index to;  // the entry's place in the row, ~place where this product is its first
-          if (make) {
-            const auto it = std::find(cols[r].begin(), cols[r].end(), flat[j].first);
-            if (it == cols[r].end()) {
-              to = ~static_cast<Index>(cols[r].size());
-              cols[r].push_back(flat[j].first);
-              made[r].push_back(0.0);
-            } else {
-              to = static_cast<Index>(it - cols[r].begin());
+  tbb::parallel_for(
+      tbb::blocked_range<std::size_t>(0, rows, 16), [&](const tbb::blocked_range<std::size_t>& rr) {
+        for (std::size_t r = rr.begin(); r < rr.end(); ++r) {
+          Index* slot = layout.slot.data() + layout.slot_begin[r];
+          for (Index at = layout.row_begin[r]; at < layout.row_begin[r + 1]; ++at) {
+            const Index v = layout.row_vertex[static_cast<std::size_t>(at)];
+            const auto b = static_cast<std::size_t>(offset[static_cast<std::size_t>(v)]);
+            const auto e = static_cast<std::size_t>(offset[static_cast<std::size_t>(v) + 1]);
+            std::size_t i = b;
+            while (static_cast<std::size_t>(flat[i].first) != r) ++i;
+            for (std::size_t j = b; j < e; ++j) {
+              const double x =
+                  flat[i].second.dot(flat[j].second) / mass[static_cast<std::size_t>(v)];
+              Index to;  // the entry's place in the row, ~place where this product is its first
+              if (make) {
+                const auto it = std::find(cols[r].begin(), cols[r].end(), flat[j].first);
+                if (it == cols[r].end()) {
+                  to = ~static_cast<Index>(cols[r].size());
+                  cols[r].push_back(flat[j].first);
+                  made[r].push_back(0.0);
+                } else {
+                  to = static_cast<Index>(it - cols[r].begin());
+                }
+                *slot++ = to;
+              } else {
+                to = *slot++;
+              }
+              double* row_value = make ? made[r].data() : value.data() + layout.col_begin[r];
+              if (to < 0)
+                row_value[~to] = x;
+              else
+                row_value[to] += x;
             }
-            *slot++ = to;
-          } else {
-            to = *slot++;
           }
-          double* row_value = make ? made[r].data() : value.data() + layout.col_begin[r];
-          if (to < 0) row_value[~to] = x;
-          else row_value[to] += x;
         }
-      }
-    }
-  });
+      });
   if (make) {
     layout.col_begin.assign(rows + 1, 0);
-    for (std::size_t r = 0; r < rows; ++r) layout.col_begin[r + 1] = layout.col_begin[r] + static_cast<Index>(cols[r].size());
+    for (std::size_t r = 0; r < rows; ++r)
+      layout.col_begin[r + 1] = layout.col_begin[r] + static_cast<Index>(cols[r].size());
     layout.col.clear();
     layout.col.reserve(static_cast<std::size_t>(layout.col_begin[rows]));
     value.reserve(static_cast<std::size_t>(layout.col_begin[rows]));
@@ -488,8 +516,9 @@ std::vector<double> assemble(detail::VolumeLayout& layout, const std::vector<std
 /// The constraint-gradient correction: Δx_i = Σ_r λ_r ∂V_r/∂x_i / m_i with J M⁻¹ Jᵀ λ = ΔV, the
 /// mass-weighted least-norm displacement that meets every target to first order. Its fixed point
 /// is exactly the discrete constrained minimum (∇A = Σ λ ∇V), at junctions too.
-void gradient_correction(const FoamMesh& mesh, const std::vector<double>& vols, std::span<const double> mass,
-                         VolumeSolver how, GradientScratch& scratch, std::vector<Vec3>& disp) {
+void gradient_correction(const FoamMesh& mesh, const std::vector<double>& vols,
+                         std::span<const double> mass, VolumeSolver how, GradientScratch& scratch,
+                         std::vector<Vec3>& disp) {
   const RegionTable& regions = mesh.regions();
   const Label nr = static_cast<Label>(vols.size());
   const auto [row, closed] = closed_rows(regions, nr);
@@ -504,8 +533,10 @@ void gradient_correction(const FoamMesh& mesh, const std::vector<double>& vols, 
   std::vector<Eigen::Triplet<double>> trip;
   trip.reserve(value.size());
   for (Index r = 0; r < k; ++r) {
-    for (Index c = layout.col_begin[static_cast<std::size_t>(r)]; c < layout.col_begin[static_cast<std::size_t>(r) + 1]; ++c) {
-      trip.emplace_back(r, layout.col[static_cast<std::size_t>(c)], value[static_cast<std::size_t>(c)]);
+    for (Index c = layout.col_begin[static_cast<std::size_t>(r)];
+         c < layout.col_begin[static_cast<std::size_t>(r) + 1]; ++c) {
+      trip.emplace_back(r, layout.col[static_cast<std::size_t>(c)],
+                        value[static_cast<std::size_t>(c)]);
     }
   }
   const Eigen::VectorXd lambda = solve_region_system(mesh, closed, vols, trip, how);
@@ -526,12 +557,14 @@ void gradient_correction(const FoamMesh& mesh, const std::vector<double>& vols, 
 
 }  // namespace
 
-double correct_volumes(FoamMesh& mesh, const FlowSettings& settings, double dt, const VolumeCorrectionCall& call) {
+double correct_volumes(FoamMesh& mesh, const FlowSettings& settings, double dt,
+                       const VolumeCorrectionCall& call) {
   std::vector<double> vols = region_volumes(mesh);
   double err = relative_error(mesh, vols);
   if (mesh.regions().closed().empty()) return 0.0;
   const bool single_pass = call.single_pass;
-  const int passes = single_pass ? std::min(1, settings.volume_iterations) : settings.volume_iterations;
+  const int passes =
+      single_pass ? std::min(1, settings.volume_iterations) : settings.volume_iterations;
   if (!(passes > 0 && err > settings.volume_tolerance)) return err;
   const Index nv = mesh.vertex_slots();
   std::vector<Vec3> disp(nv);
@@ -541,7 +574,8 @@ double correct_volumes(FoamMesh& mesh, const FlowSettings& settings, double dt, 
   // same serve every pass.
   std::vector<double> own_mass;
   std::span<const double> mass = call.masses;
-  if (settings.junction_rule == JunctionRule::ConstraintGradient && mass.size() != static_cast<std::size_t>(nv)) {
+  if (settings.junction_rule == JunctionRule::ConstraintGradient &&
+      mass.size() != static_cast<std::size_t>(nv)) {
     own_mass = lumped_masses(mesh);
     mass = own_mass;
   }

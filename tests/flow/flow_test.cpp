@@ -175,7 +175,8 @@ TEST(VolumeCorrection, KeptLayoutAndGivenMassesChangeNothing) {
     call.cache = &cache;
     const Vec3 held = kept.position(VertexId(0));
     EXPECT_EQ(correct_volumes(kept, fs, 0.0, call), correct_volumes(plain, fs, 0.0)) << round;
-    for (VertexId v : start.mesh.vertices()) ASSERT_EQ(kept.position(v), plain.position(v)) << round << " " << v.idx;
+    for (VertexId v : start.mesh.vertices())
+      ASSERT_EQ(kept.position(v), plain.position(v)) << round << " " << v.idx;
     if (round == 2) {
       EXPECT_EQ(kept.position(VertexId(0)), held);
     }
