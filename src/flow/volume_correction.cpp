@@ -338,14 +338,13 @@ void vertex_volume_gradients(const FoamMesh& mesh, const std::vector<Index>& row
           },
           [](bool a, bool b) { return a && b; });
     }
-    if (!same) {
-      layout.offset.clear();
-      layout.has_pattern = false;
-      layout.plan_begin.clear();
-    }
+    if (!same) layout.offset.clear();
     s.layout_ready = true;
   }
   if (layout.offset.size() != static_cast<std::size_t>(nv) + 1) {
+    // Made again, with all that was derived from it.
+    layout.has_pattern = false;
+    layout.plan_begin.clear();
     layout.row = row;
     layout.used.assign(static_cast<std::size_t>(nv), 0);
     layout.offset.assign(static_cast<std::size_t>(nv) + 1, 0);

@@ -184,6 +184,21 @@ TEST(VolumeCorrection, KeptLayoutAndGivenMassesChangeNothing) {
   }
 }
 
+TEST(VolumeCorrection, CacheTakenToAnotherMeshIsMadeAgain) {
+  // Other closed regions and another vertex count: the kept layout, its plan and its pattern are
+  // all made again, and the call moves every vertex as a call on its own.
+  const FlowSettings fs;
+  VolumeCorrectionCache cache;
+  VolumeCorrectionCall call;
+  call.cache = &cache;
+  GeneratedScene first = lattice_with_new_targets(3);
+  correct_volumes(first.mesh, fs, 0.0, call);
+  GeneratedScene second = lattice_with_new_targets(4);
+  FoamMesh plain = second.mesh;
+  EXPECT_EQ(correct_volumes(second.mesh, fs, 0.0, call), correct_volumes(plain, fs, 0.0));
+  for (VertexId v : plain.vertices()) ASSERT_EQ(second.mesh.position(v), plain.position(v)) << v.idx;
+}
+
 TEST(Flow, GravityAcceleratesTheCentreOfMassExactly) {
   // ∇A sums to zero over a mesh (translation invariance): the momentum change of one step from
   // rest is dt·M·g whatever the shape, without volume correction.
