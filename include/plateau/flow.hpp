@@ -115,7 +115,7 @@ struct LimiterReport {
 LimiterReport limit_displacements(FoamMesh& mesh, std::span<const Vec3> before, double delta, double h);
 
 /// limit_displacements() keeps its arrays on the calling thread from one call to the next (some
-/// 300 bytes per triangle of the largest mesh seen, its broad-phase grid included). Frees them
+/// 260 bytes per triangle of the largest mesh seen, its broad-phase grid included). Frees them
 /// for the calling thread; its next call allocates them again.
 void release_limiter_workspace();
 

@@ -145,38 +145,86 @@ Bounds closing_bounds(const Primitive& p, const std::vector<Vec3>& d) {
   return {rel, mine + theirs};
 }
 
-/// Per triangle, before the move: centroid, radius about it, unit normal (zero if degenerate) and
-/// twice the area.
-struct FaceShape {
-  Vec3 centre = Vec3::Zero();
-  Vec3 normal = Vec3::Zero();
-  double radius = 0;
-  double twice_area = 0;
+/// A double rounded to a float no smaller (up) or no larger (down).
+float rounded_up(double x) {
+  const float f = static_cast<float>(x);
+  return static_cast<double>(f) < x ? std::nextafter(f, std::numeric_limits<float>::infinity()) : f;
+}
+float rounded_down(double x) {
+  const float f = static_cast<float>(x);
+  return static_cast<double>(f) > x ? std::nextafter(f, -std::numeric_limits<float>::infinity()) : f;
+}
+
+/// Three floats, read as a Vec3.
+struct Float3 {
+  std::array<float, 3> c{};
+  Float3() = default;
+  explicit Float3(const Vec3& v)
+      : c{static_cast<float>(v.x()), static_cast<float>(v.y()), static_cast<float>(v.z())} {}
+  [[nodiscard]] Vec3 vec() const { return {c[0], c[1], c[2]}; }
 };
 
-/// Per triangle, of the current displacements: their mean, the largest distance of one from the
-/// mean, and the largest length.
-struct FaceMotion {
-  Vec3 mean = Vec3::Zero();
-  double spread = 0;
-  double largest = 0;
-};
+/// How far the stored normal may be from the unit normal computed in double: its components are
+/// rounded to floats (at most 2^-24 of the vector's length in all), with room to spare.
+constexpr double kNormalError = 1e-7;
 
-/// Everything the pair test reads of a triangle, together (two cache lines).
+/// Everything the pair test reads of a triangle, in one cache line. The floats bound what they
+/// stand for from the safe side:
+/// - before the move, every corner is within `radius` of `centre` (rounded up about the stored
+///   centre); `normal` is within kNormalError of the unit normal (zero if degenerate), and
+///   `twice_area` is twice the area rounded down (the area is below the next float up);
+/// - of the current displacements, every corner's is within `spread` of `mean` (about the stored
+///   mean), and none is longer than `largest`.
 struct alignas(64) FaceData {
   Tri tri{};
-  FaceShape shape;
-  FaceMotion motion;
+  Float3 centre;
+  Float3 normal;
+  float radius = 0;
+  float twice_area = 0;
+  Float3 mean;
+  float spread = 0;
+  float largest = 0;
 };
+static_assert(sizeof(FaceData) == 64);
 
-FaceMotion face_motion(const Tri& t, const std::vector<Vec3>& d) {
-  FaceMotion m;
-  m.mean = (d[t[0]] + d[t[1]] + d[t[2]]) / 3.0;
+/// The shape part of face data, from the positions before the move.
+void set_face_shape(FaceData& fd, const Tri& t, std::span<const Vec3> x) {
+  fd.tri = t;
+  fd.centre = Float3((x[t[0]] + x[t[1]] + x[t[2]]) / 3.0);
+  const Vec3 c = fd.centre.vec();
+  fd.radius = rounded_up(std::max({(x[t[0]] - c).norm(), (x[t[1]] - c).norm(), (x[t[2]] - c).norm()}));
+  const Vec3 n = (x[t[1]] - x[t[0]]).cross(x[t[2]] - x[t[0]]);
+  const double twice_area = n.norm();
+  fd.twice_area = rounded_down(twice_area);
+  fd.normal = twice_area > 0 ? Float3(n / twice_area) : Float3(Vec3::Zero());
+}
+
+/// The motion part of face data, from the current displacements.
+void set_face_motion(FaceData& fd, const std::vector<Vec3>& d) {
+  const Tri& t = fd.tri;
+  fd.mean = Float3((d[t[0]] + d[t[1]] + d[t[2]]) / 3.0);
+  const Vec3 mean = fd.mean.vec();
+  double spread = 0;
+  double largest = 0;
   for (const Index v : t) {
-    m.spread = std::max(m.spread, (d[v] - m.mean).norm());
-    m.largest = std::max(m.largest, d[v].norm());
+    spread = std::max(spread, (d[v] - mean).norm());
+    largest = std::max(largest, d[v].norm());
   }
-  return m;
+  fd.spread = rounded_up(spread);
+  fd.largest = rounded_up(largest);
+}
+
+/// Twice the area rounded down, and a bound above it.
+double area_below(const FaceData& fd) { return fd.twice_area; }
+double area_above(const FaceData& fd) {
+  return std::nextafter(fd.twice_area, std::numeric_limits<float>::infinity());
+}
+
+/// A lower bound on the distance of point p from the plane of triangle fd (with its corner r on
+/// it), allowing for the stored normal's error.
+double plane_distance_below(const FaceData& fd, const Vec3& r, const Vec3& p) {
+  const Vec3 off = p - r;
+  return std::abs(off.dot(fd.normal.vec())) - kNormalError * off.cwiseAbs().sum();
 }
 
 /// The triangle pair test: finds the primitive pairs of two triangles that the current
@@ -190,14 +238,15 @@ class PairExaminer {
   /// Calls keep(p) for every violating primitive pair p of triangles fi and gi.
   template <class Keep>
   void examine(Index fi, Index gi, const Keep& keep) const {
-    const Tri& f = faces_[fi].tri;
-    const Tri& g = faces_[gi].tri;
-    const FaceMotion& mf = faces_[fi].motion;
-    const FaceMotion& mg = faces_[gi].motion;
+    const FaceData& df = faces_[fi];
+    const FaceData& dg = faces_[gi];
+    const Tri& f = df.tri;
+    const Tri& g = dg.tri;
     // No corner of one triangle moves relative to a corner of the other by more than `closing`
     // (through the means, or by the sum of absolute moves): no distance between them shrinks more.
     const double closing =
-        std::min(mf.spread + mg.spread + (mf.mean - mg.mean).norm(), mf.largest + mg.largest);
+        std::min(static_cast<double>(df.spread) + dg.spread + (df.mean.vec() - dg.mean.vec()).norm(),
+                 static_cast<double>(df.largest) + dg.largest);
     const double reach = closing + delta_;
     int shared = 0;
     int in_f[3] = {0, 0, 0};
@@ -212,10 +261,9 @@ class PairExaminer {
     }
     if (shared == 3) return;  // the same corners: no primitive pair shares nothing
     if (shared == 0) {
-      const FaceShape& sf = faces_[fi].shape;
-      const FaceShape& sg = faces_[gi].shape;
-      if ((sf.centre - sg.centre).norm() - sf.radius - sg.radius > reach) return;
-      if (apart_along(sg.centre - sf.centre, f, g, reach)) return;
+      const Vec3 towards = dg.centre.vec() - df.centre.vec();
+      if (towards.norm() - df.radius - dg.radius > reach) return;
+      if (apart_along(towards, f, g, reach)) return;
     } else if (shared == 1) {
       if (edge_clear(f[(in_f[0] + 1) % 3], f[(in_f[0] + 2) % 3], gi, reach) &&
           edge_clear(g[(in_g[0] + 1) % 3], g[(in_g[0] + 2) % 3], fi, reach)) {
@@ -248,19 +296,29 @@ class PairExaminer {
   /// True if segment pq is farther than `reach` from triangle k: by its plane, by the direction
   /// from its centroid to the segment's midpoint, or by its bounding sphere.
   [[nodiscard]] bool edge_clear(Index p, Index q, Index k, double reach) const {
-    const FaceShape& s = faces_[k].shape;
-    const double hp = s.normal.dot(x_[p] - s.centre);
-    const double hq = s.normal.dot(x_[q] - s.centre);
-    if ((hp > reach && hq > reach) || (hp < -reach && hq < -reach)) return true;
-    const Vec3 towards = 0.5 * (x_[p] + x_[q]) - s.centre;
-    if (apart_along(towards, faces_[k].tri, std::array<Index, 2>{p, q}, reach)) return true;
-    return point_segment_distance(s.centre, x_[p], x_[q]) - s.radius > reach;
+    const FaceData& s = faces_[k];
+    // Heights above the plane through a corner, each within its error bound of the true one.
+    const Vec3& r = x_[s.tri[0]];
+    const Vec3 n = s.normal.vec();
+    const Vec3 op = x_[p] - r;
+    const Vec3 oq = x_[q] - r;
+    const double hp = n.dot(op);
+    const double hq = n.dot(oq);
+    const double ep = kNormalError * op.cwiseAbs().sum();
+    const double eq = kNormalError * oq.cwiseAbs().sum();
+    if ((hp - ep > reach && hq - eq > reach) || (hp + ep < -reach && hq + eq < -reach)) return true;
+    const Vec3 c = s.centre.vec();
+    const Vec3 towards = 0.5 * (x_[p] + x_[q]) - c;
+    if (apart_along(towards, s.tri, std::array<Index, 2>{p, q}, reach)) return true;
+    return point_segment_distance(c, x_[p], x_[q]) - s.radius > reach;
   }
 
   /// True if no non-sharing primitive pair of triangles abc (fi) and abd (gi) is within `reach`.
   [[nodiscard]] bool hinge_clear(Index a, Index b, Index c, Index d, Index fi, Index gi, double reach) const {
-    const double area_f = faces_[fi].shape.twice_area;
-    const double area_g = faces_[gi].shape.twice_area;
+    // Twice the areas from below (heights, and the cotangents from above), and f's from above
+    // too (the sine from below).
+    const double area_f = area_below(faces_[fi]);
+    const double area_g = area_below(faces_[gi]);
     const Vec3 ab = x_[b] - x_[a];
     const double len2 = ab.squaredNorm();
     if (!(area_f > 0 && area_g > 0 && len2 > 0)) return false;
@@ -270,10 +328,10 @@ class PairExaminer {
     const double hc = area_f / len;  // heights of c and d above line ab
     const double hd = area_g / len;
     // sin of the opening angle, or 1 past a right angle (where the nearest point of the other
-    // half-plane is on the hinge).
+    // half-plane is on the hinge): c's distance from g's plane over its height.
     double sigma = 1;
     if (ac.dot(ad) * len2 - ac.dot(ab) * ad.dot(ab) > 0) {
-      sigma = std::abs(faces_[gi].shape.normal.dot(ac)) / hc;
+      sigma = plane_distance_below(faces_[gi], x_[a], x_[c]) * len / area_above(faces_[fi]);
     }
     if (std::min(hc, hd) * sigma <= reach) return false;
     const Vec3 bc = x_[c] - x_[b];
@@ -303,14 +361,13 @@ class PairExaminer {
     for (int side = 0; side < 2; ++side) {
       const Tri& a = side == 0 ? f : g;
       const Tri& b = side == 0 ? g : f;
-      const FaceShape& sb = faces_[side == 0 ? gi : fi].shape;
+      const FaceData& sb = faces_[side == 0 ? gi : fi];
       for (const Index p : a) {
         if (shares(b, p)) continue;
         // Lower bounds on the distance: to the plane, and to the bounding sphere.
-        const Vec3 off = x_[p] - sb.centre;
-        const double plane = std::abs(off.dot(sb.normal));
+        const double plane = plane_distance_below(sb, x_[b[0]], x_[p]);
         if (plane > reach) continue;
-        const double sphere = off.norm() - sb.radius;
+        const double sphere = (x_[p] - sb.centre.vec()).norm() - sb.radius;
         if (sphere > reach) continue;
         Primitive prim;
         prim.v = {p, b[0], b[1], b[2]};
@@ -359,8 +416,8 @@ class PairExaminer {
 
 /// The limiter's arrays, kept from one call to the next on the calling thread: allocating and
 /// first touching them anew every sub-step would cost about as much as the work itself (they hold
-/// some 250 bytes per triangle of the largest mesh seen). Every entry read in a call is written in
-/// that call first.
+/// some 260 bytes per triangle of the largest mesh seen, the grid included). Every entry read in
+/// a call is written in that call first.
 struct Workspace {
   std::vector<Vec3> disp;
   std::vector<Index> live;
@@ -424,15 +481,8 @@ LimiterReport limit_displacements(FoamMesh& mesh, std::span<const Vec3> before, 
       b.lo = b.lo.cwiseMin(a.lo).array() - delta;
       b.hi = b.hi.cwiseMax(a.hi).array() + delta;
       boxes[f] = b;
-      faces[f].tri = t;
-      FaceShape& s = faces[f].shape;
-      s.centre = (before[t[0]] + before[t[1]] + before[t[2]]) / 3.0;
-      s.radius = std::max({(before[t[0]] - s.centre).norm(), (before[t[1]] - s.centre).norm(),
-                           (before[t[2]] - s.centre).norm()});
-      const Vec3 n = (before[t[1]] - before[t[0]]).cross(before[t[2]] - before[t[0]]);
-      s.twice_area = n.norm();
-      s.normal = s.twice_area > 0 ? Vec3(n / s.twice_area) : Vec3::Zero();
-      faces[f].motion = face_motion(t, disp);
+      set_face_shape(faces[f], t, before);
+      set_face_motion(faces[f], disp);
     }
   });
   // Triangle pairs whose swept boxes (grown by δ) overlap: only they can come within δ. Scaling
@@ -497,7 +547,7 @@ LimiterReport limit_displacements(FoamMesh& mesh, std::span<const Vec3> before, 
     // The triangles' motion summaries follow the shortened moves (the means and spreads can grow).
     for (const Index f : dirty_faces) {
       dirty[f] = 1;
-      faces[f].motion = face_motion(tris[f], disp);
+      set_face_motion(faces[f], disp);
     }
   }
   for (Index v = 0; v < nv; ++v) {

@@ -318,11 +318,14 @@ void jiggle(FoamMesh& m, std::mt19937& rng, double scale) {
 
 }  // namespace
 
-TEST(Limiter, HingesOfEveryOpeningAngleKeepTheClearance) {
-  // Pairs of triangles sharing an edge, opening from under a degree to flat, with corners over
-  // the hinge or beyond either end of it (obtuse angles), each far from the others. The far
-  // corners move by a fifth to twice the hinge's smallest non-sharing distance, so that pairs sit
-  // on both sides of the limit. Every non-sharing pair is then checked without culling.
+namespace {
+
+/// Pairs of triangles sharing an edge, opening from under a degree to flat, with corners over the
+/// hinge or beyond either end of it (obtuse angles), each far from the others, all shifted by
+/// `shift`. The far corners move by a fifth to twice the hinge's smallest non-sharing distance, so
+/// that pairs sit on both sides of the limit. Every non-sharing pair is then checked without
+/// culling; returns how many vertices were limited and how many pairs came near.
+std::pair<int, int> check_hinges(const Vec3& shift) {
   std::mt19937 rng(21);
   std::uniform_real_distribution<double> unit(0.0, 1.0);
   std::normal_distribution<double> dir(0.0, 1.0);
@@ -333,7 +336,7 @@ TEST(Limiter, HingesOfEveryOpeningAngleKeepTheClearance) {
     FoamMesh m;
     std::vector<double> reach;
     for (int k = 0; k < 50; ++k) {
-      const Vec3 o(10.0 * k, 10.0 * trial, 0);
+      const Vec3 o = shift + Vec3(10.0 * k, 10.0 * trial, 0);
       const double len = 0.5 + unit(rng);
       const double phi = (0.5 + 179.5 * std::pow(unit(rng), 2)) * std::numbers::pi / 180;
       const double sc = len * (3 * unit(rng) - 1), hc = 0.02 + unit(rng);
@@ -360,6 +363,22 @@ TEST(Limiter, HingesOfEveryOpeningAngleKeepTheClearance) {
     EXPECT_EQ(unguarded_pairs(m, before, delta, &n), 0) << "trial " << trial;
     near += n;
   }
+  return {limited, near};
+}
+
+}  // namespace
+
+TEST(Limiter, HingesOfEveryOpeningAngleKeepTheClearance) {
+  const auto [limited, near] = check_hinges(Vec3::Zero());
+  EXPECT_GT(limited, 100);
+  EXPECT_GT(near, 100);
+}
+
+TEST(Limiter, HingesFarFromTheOriginKeepTheClearance) {
+  // The limiter keeps its per-triangle bounds in floats: here rounding a coordinate to a float
+  // moves it by up to 2^-24 * 2^17 ~ 0.008, eighty times the clearance and a fifth of the smallest
+  // heights, so only bounds taken from the safe side keep every pair apart.
+  const auto [limited, near] = check_hinges(Vec3(1e5, 1e5, 1e5));
   EXPECT_GT(limited, 100);
   EXPECT_GT(near, 100);
 }
