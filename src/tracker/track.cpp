@@ -402,10 +402,28 @@ TrackerReport track(FoamMesh& mesh, const TrackerSettings& s) {
     // Smooth only where the mesh needs it: vertices with a poorly shaped incident triangle.
     const double smooth_below = s.smoothing_angle_deg * std::numbers::pi / 180.0;
     const double tan_below = tan_if_acute(smooth_below);
-    for (Index v = 0; v < mesh.vertex_slots(); ++v) {
-      if (!mesh.alive(VertexId(v)) || mesh.constrained(VertexId(v))) continue;
-      if (!has_angle_below(mesh, v, smooth_below, tan_below)) continue;
-      if (smooth_vertex(mesh, v, s.smoothing_weight, local(size_at(size, v, v)), &grid).empty()) ++rep.smoothed;
+    // Which vertices have such a triangle is found for all of them in parallel, on the mesh as the
+    // pass starts. A smoothing move changes its vertex's position only, so an answer stands until
+    // a move changes a corner of that vertex's triangles; such a vertex is asked again in turn.
+    const Index nv = mesh.vertex_slots();
+    std::vector<std::uint8_t> poor(static_cast<std::size_t>(nv), 0);
+    std::vector<std::uint8_t> changed(static_cast<std::size_t>(nv), 0);
+    const auto free_vertex = [&mesh](Index v) { return mesh.alive(VertexId(v)) && !mesh.constrained(VertexId(v)); };
+    tbb::parallel_for(tbb::blocked_range<Index>(0, nv, kParallelGrain), [&](const tbb::blocked_range<Index>& r) {
+      for (Index v = r.begin(); v < r.end(); ++v) {
+        poor[static_cast<std::size_t>(v)] = free_vertex(v) && has_angle_below(mesh, v, smooth_below, tan_below);
+      }
+    });
+    for (Index v = 0; v < nv; ++v) {
+      if (!free_vertex(v)) continue;
+      const auto k = static_cast<std::size_t>(v);
+      if (!(changed[k] ? has_angle_below(mesh, v, smooth_below, tan_below) : poor[k] != 0)) continue;
+      if (smooth_vertex(mesh, v, s.smoothing_weight, local(size_at(size, v, v)), &grid).empty()) {
+        ++rep.smoothed;
+        for (const Index f : mesh.vertex_faces(VertexId(v))) {
+          for (const Index w : mesh.tri(FaceId(f))) changed[static_cast<std::size_t>(w)] = 1;
+        }
+      }
     }
   }
   mesh.compact();
