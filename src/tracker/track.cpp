@@ -1,4 +1,5 @@
 #include <tbb/blocked_range.h>
+#include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
@@ -68,6 +69,21 @@ struct Candidate {
     return key < o.key || (key == o.key && (a < o.a || (a == o.a && b < o.b)));
   }
 };
+
+/// The candidates `pick(e, out)` appends for the edges [0, ne), sorted. The edges are looked at in
+/// parallel (pick only reads the mesh); sorted, the list is the same for any thread count.
+template <class Pick>
+std::vector<Candidate> sorted_candidates(Index ne, const Pick& pick) {
+  tbb::enumerable_thread_specific<std::vector<Candidate>> found;
+  tbb::parallel_for(tbb::blocked_range<Index>(0, ne, kParallelGrain), [&](const tbb::blocked_range<Index>& r) {
+    std::vector<Candidate>& out = found.local();
+    for (Index e = r.begin(); e < r.end(); ++e) pick(e, out);
+  });
+  std::vector<Candidate> all;
+  for (const auto& part : found) all.insert(all.end(), part.begin(), part.end());
+  std::sort(all.begin(), all.end());
+  return all;
+}
 
 double edge_len(const FoamMesh& mesh, Index a, Index b) {
   return (mesh.position(VertexId(a)) - mesh.position(VertexId(b))).norm();
@@ -237,17 +253,15 @@ TrackerReport track(FoamMesh& mesh, const TrackerSettings& s) {
   // Splits: longest first (relative to the local target length).
   {
     refresh(true);
-    std::vector<Candidate> cand;
-    for (Index e = 0; e < edges.size(); ++e) {
+    const std::vector<Candidate> cand = sorted_candidates(edges.size(), [&](Index e, std::vector<Candidate>& out) {
       const auto [a, b] = edges.ends[e];
       const double len = edge_len(mesh, a, b);
       const double target = std::min(size[a], size[b]);
       if (len > s.max_edge_ratio * target ||
           opposite_angle_above(mesh, a, b, edges.faces_of(e), split_angle, cos_split, sin_split)) {
-        cand.push_back({-len / target, a, b});
+        out.push_back({-len / target, a, b});
       }
-    }
-    std::sort(cand.begin(), cand.end());
+    });
     for (const Candidate& c : cand) {
       if (!mesh.alive(VertexId(c.a)) || !mesh.alive(VertexId(c.b))) continue;
       count(split_edge(mesh, c.a, c.b, local(size_at(size, c.a, c.b)), &grid), rep.splits, rep, "split");
@@ -266,13 +280,11 @@ TrackerReport track(FoamMesh& mesh, const TrackerSettings& s) {
   const double keep_from = s.junction_edge_ratio < 1.0 ? 0.5 : 1.0;
   {
     refresh(true);
-    std::vector<Candidate> cand;
-    for (Index e = 0; e < edges.size(); ++e) {
+    const std::vector<Candidate> cand = sorted_candidates(edges.size(), [&](Index e, std::vector<Candidate>& out) {
       const auto [a, b] = edges.ends[e];
       const double len = edge_len(mesh, a, b);
-      if (len < s.min_edge_ratio * std::min(size[a], size[b])) cand.push_back({len / std::min(size[a], size[b]), a, b});
-    }
-    std::sort(cand.begin(), cand.end());
+      if (len < s.min_edge_ratio * std::min(size[a], size[b])) out.push_back({len / std::min(size[a], size[b]), a, b});
+    });
     for (const Candidate& c : cand) {
       if (!mesh.alive(VertexId(c.a)) || !mesh.alive(VertexId(c.b))) continue;
       const double target = size_at(size, c.a, c.b);
