@@ -116,28 +116,33 @@ double tan_if_acute(double limit) {
   return limit > 0 && limit < 0.5 * std::numbers::pi ? std::tan(limit) : 0.0;
 }
 
-/// True if the smallest angle of the triangles at v (π if there is none) is below `limit` (rad);
-/// t = tan_if_acute(limit). The arctangent of a corner is evaluated only where comparing its
-/// tangent with tan(limit) is too close to call.
-bool has_angle_below(const FoamMesh& mesh, Index v, double limit, double t) {
+/// True if the smallest angle of triangle f is below `limit` (rad); t = tan_if_acute(limit). The
+/// arctangent of a corner is evaluated only where comparing its tangent with tan(limit) is too
+/// close to call.
+bool face_has_angle_below(const FoamMesh& mesh, Index f, double limit, double t) {
   const bool acute = limit > 0 && limit < 0.5 * std::numbers::pi;
-  for (Index f : mesh.vertex_faces(VertexId(v))) {
-    const Tri& tri = mesh.tri(FaceId(f));
-    for (int k = 0; k < 3; ++k) {
-      const Vec3 u = mesh.position(VertexId(tri[(k + 1) % 3])) - mesh.position(VertexId(tri[k]));
-      const Vec3 w = mesh.position(VertexId(tri[(k + 2) % 3])) - mesh.position(VertexId(tri[k]));
-      const double sine = u.cross(w).norm();
-      const double cosine = u.dot(w);
-      if (acute && cosine > 0) {
-        if (sine < cosine * t * (1 - 1e-9)) return true;
-        if (sine > cosine * t * (1 + 1e-9)) continue;
-      } else if (acute && cosine < 0) {
-        continue;  // an obtuse angle
-      }
-      if (std::atan2(sine, cosine) < limit) return true;
+  const Tri& tri = mesh.tri(FaceId(f));
+  for (int k = 0; k < 3; ++k) {
+    const Vec3 u = mesh.position(VertexId(tri[(k + 1) % 3])) - mesh.position(VertexId(tri[k]));
+    const Vec3 w = mesh.position(VertexId(tri[(k + 2) % 3])) - mesh.position(VertexId(tri[k]));
+    const double sine = u.cross(w).norm();
+    const double cosine = u.dot(w);
+    if (acute && cosine > 0) {
+      if (sine < cosine * t * (1 - 1e-9)) return true;
+      if (sine > cosine * t * (1 + 1e-9)) continue;
+    } else if (acute && cosine < 0) {
+      continue;  // an obtuse angle
     }
+    if (std::atan2(sine, cosine) < limit) return true;
   }
-  return std::numbers::pi < limit;
+  return false;
+}
+
+/// True if the smallest angle of the triangles at v (π if there is none) is below `limit` (rad).
+bool has_angle_below(const FoamMesh& mesh, Index v, double limit, double t) {
+  const auto faces = mesh.vertex_faces(VertexId(v));
+  return std::any_of(faces.begin(), faces.end(), [&](Index f) { return face_has_angle_below(mesh, f, limit, t); }) ||
+         std::numbers::pi < limit;
 }
 
 /// Target edge length at every vertex: L far from junctions, refined to `junction_ratio` × L on
@@ -415,15 +420,28 @@ TrackerReport track(FoamMesh& mesh, const TrackerSettings& s) {
     const double smooth_below = s.smoothing_angle_deg * std::numbers::pi / 180.0;
     const double tan_below = tan_if_acute(smooth_below);
     // Which vertices have such a triangle is found for all of them in parallel, on the mesh as the
-    // pass starts. A smoothing move changes its vertex's position only, so an answer stands until
-    // a move changes a corner of that vertex's triangles; such a vertex is asked again in turn.
+    // pass starts (each triangle tested once). A smoothing move changes its vertex's position
+    // only, so an answer stands until a move changes a corner of that vertex's triangles; such a
+    // vertex is asked again in turn.
     const Index nv = mesh.vertex_slots();
+    const Index nf = mesh.face_slots();
+    std::vector<std::uint8_t> poor_face(static_cast<std::size_t>(nf), 0);
     std::vector<std::uint8_t> poor(static_cast<std::size_t>(nv), 0);
     std::vector<std::uint8_t> changed(static_cast<std::size_t>(nv), 0);
     const auto free_vertex = [&mesh](Index v) { return mesh.alive(VertexId(v)) && !mesh.constrained(VertexId(v)); };
+    tbb::parallel_for(tbb::blocked_range<Index>(0, nf, kParallelGrain), [&](const tbb::blocked_range<Index>& r) {
+      for (Index f = r.begin(); f < r.end(); ++f) {
+        poor_face[static_cast<std::size_t>(f)] =
+            mesh.alive(FaceId(f)) && face_has_angle_below(mesh, f, smooth_below, tan_below);
+      }
+    });
     tbb::parallel_for(tbb::blocked_range<Index>(0, nv, kParallelGrain), [&](const tbb::blocked_range<Index>& r) {
       for (Index v = r.begin(); v < r.end(); ++v) {
-        poor[static_cast<std::size_t>(v)] = free_vertex(v) && has_angle_below(mesh, v, smooth_below, tan_below);
+        if (!free_vertex(v)) continue;
+        const auto faces = mesh.vertex_faces(VertexId(v));
+        poor[static_cast<std::size_t>(v)] =
+            std::any_of(faces.begin(), faces.end(), [&](Index f) { return poor_face[static_cast<std::size_t>(f)] != 0; }) ||
+            std::numbers::pi < smooth_below;
       }
     });
     for (Index v = 0; v < nv; ++v) {
