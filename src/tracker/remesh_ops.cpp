@@ -253,7 +253,7 @@ bool has_edge(const FoamMesh& mesh, Index a, Index b) {
   return false;
 }
 
-std::string flip_proposal(const FoamMesh& mesh, Index a, Index b, FlipProposal& out) {
+const char* flip_refusal(const FoamMesh& mesh, Index a, Index b, FlipProposal& out) {
   // The faces of ab, ascending, gathered without allocating (most edges are looked at only to
   // find them Delaunay already).
   out.c = -1;
@@ -294,13 +294,18 @@ std::string flip_proposal(const FoamMesh& mesh, Index a, Index b, FlipProposal& 
   }
   out.f1 = f1;
   out.f2 = f2;
-  return {};
+  return nullptr;
+}
+
+std::string flip_proposal(const FoamMesh& mesh, Index a, Index b, FlipProposal& out) {
+  const char* why = flip_refusal(mesh, a, b, out);
+  return why != nullptr ? why : "";
 }
 
 std::string flip_edge(FoamMesh& mesh, Index a, Index b, const RewriteRules& rules, FaceGrid* grid,
                       FlipProposal* flipped) {
   FlipProposal p;
-  if (std::string why = flip_proposal(mesh, a, b, p); !why.empty()) return why;
+  if (const char* why = flip_refusal(mesh, a, b, p)) return why;
   Rewrite r;
   r.remove_faces = {p.f1.idx, p.f2.idx};
   r.add_faces.push_back({{a, p.d, p.c}, mesh.labels(p.f1), p.f1.idx});

@@ -49,6 +49,9 @@ struct FlipProposal {
 /// already, ...), or empty with `out` filled in. Reads the faces of ab, the face counts of a and b,
 /// whether c and d are joined, and the four positions only; the rewrite checks come after.
 std::string flip_proposal(const FoamMesh& mesh, Index a, Index b, FlipProposal& out);
+/// flip_proposal() without building a string: the reason, or null with `out` filled in (for the
+/// pass that asks every edge).
+const char* flip_refusal(const FoamMesh& mesh, Index a, Index b, FlipProposal& out);
 
 /// Flip a manifold edge whose two faces have the same labels, if that makes the pair Delaunay.
 /// `flipped` (if given) receives the proposal that was carried out.

@@ -370,7 +370,7 @@ TrackerReport track(FoamMesh& mesh, const TrackerSettings& s) {
   // Flips towards Delaunay (a refusal here is the common "already fine" case: not counted).
   refresh(s.flips);
   if (s.flips) {
-    // Most edges are turned down by flip_proposal() (Delaunay already): that is found in parallel
+    // Most edges are turned down by flip_refusal() (Delaunay already): that is found in parallel
     // for a block of edges at a time, on the mesh as it is when the block starts. An answer
     // stands until a flip touches a, b, c or d (what it reads that flips change: the faces of ab,
     // the face counts of a and b, whether c and d are joined); then, and for every proposal,
@@ -393,7 +393,7 @@ TrackerReport track(FoamMesh& mesh, const TrackerSettings& s) {
           if (edges.valence(e) != 2) continue;
           const auto [a, b] = edges.ends[e];
           if (!mesh.alive(VertexId(a)) || !mesh.alive(VertexId(b))) continue;
-          proposes[k] = flip_proposal(mesh, a, b, proposal[k]).empty();
+          proposes[k] = flip_refusal(mesh, a, b, proposal[k]) == nullptr;
         }
       });
       for (Index e = first; e < last; ++e) {
