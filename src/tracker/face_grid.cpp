@@ -6,6 +6,10 @@
 #include <algorithm>
 #include <bit>
 #include <cmath>
+#include <cstdint>
+#include <limits>
+
+#include "plateau/error.hpp"
 
 namespace plateau {
 
@@ -31,40 +35,49 @@ FaceGrid::FaceGrid(const FoamMesh& mesh, double cell) : cell_(cell > 0 ? cell : 
       ranges_[f] = Range::of(a, b);
     }
   });
-  // Two sweeps over every face's cells in face order, through the open-addressing table (kept at
-  // most half full: it doubles as cells are found): the first numbers the cells in order of first
-  // appearance and counts their entries, the second lays the entries out cell by cell. Cells are
-  // filled from their ends with the faces taken last to first, so each lists its faces ascending.
+  // One sweep over every face's cells in face order, through the open-addressing table (kept at
+  // most half full: it doubles as cells are found), numbers the cells in order of first appearance,
+  // counts their entries and notes each entry's cell; the entries are then laid out cell by cell.
+  // Cells are filled from their ends with the faces taken last to first, so each lists its faces
+  // ascending.
   std::size_t n_entries = 0;
   for (const Range& g : ranges_) n_entries += g.set ? static_cast<std::size_t>(cells_in(g.low(), g.high())) : 0;
   resize_table(std::bit_ceil(std::max<std::size_t>(64, n_entries / 2)));
   begin_.assign(1, 0);  // begin_[c + 1] counts cell c's entries, then marks where it ends
-  const auto cells_of = [&](std::size_t f, const auto& visit) {
+  // Per entry, in face order, the cell it is in (no more cells than entries, and 2^32 entries
+  // would take 16 GiB).
+  PLATEAU_ASSERT(n_entries < std::numeric_limits<std::uint32_t>::max(), "face grid: too many entries");
+  std::vector<std::uint32_t> entry_cell;
+  entry_cell.reserve(n_entries);
+  for (std::size_t f = 0; f < nf; ++f) {
     const Range& g = ranges_[f];
-    if (!g.set) return;
+    if (!g.set) continue;
     for (std::int64_t i = g.lo[0]; i <= g.hi[0]; ++i)
       for (std::int64_t j = g.lo[1]; j <= g.hi[1]; ++j)
-        for (std::int64_t k = g.lo[2]; k <= g.hi[2]; ++k) visit(key_of(i, j, k));
-  };
-  for (std::size_t f = 0; f < nf; ++f) {
-    cells_of(f, [&](Key key) {
-      std::size_t s = mix(key) & mask_;
-      while (slots_[s].key != kEmpty && slots_[s].key != key) s = (s + 1) & mask_;
-      if (slots_[s].key == kEmpty) {
-        slots_[s] = Slot{key, static_cast<std::int64_t>(begin_.size() - 1)};
-        begin_.push_back(1);
-        if (2 * (begin_.size() - 1) > slots_.size()) resize_table(2 * slots_.size());
-      } else {
-        ++begin_[static_cast<std::size_t>(slots_[s].cell) + 1];
-      }
-    });
+        for (std::int64_t k = g.lo[2]; k <= g.hi[2]; ++k) {
+          const Key key = key_of(i, j, k);
+          std::size_t s = mix(key) & mask_;
+          while (slots_[s].key != kEmpty && slots_[s].key != key) s = (s + 1) & mask_;
+          std::int64_t c = slots_[s].cell;
+          if (slots_[s].key == kEmpty) {
+            c = static_cast<std::int64_t>(begin_.size() - 1);
+            slots_[s] = Slot{key, c};
+            begin_.push_back(1);
+            if (2 * (begin_.size() - 1) > slots_.size()) resize_table(2 * slots_.size());
+          } else {
+            ++begin_[static_cast<std::size_t>(c) + 1];
+          }
+          entry_cell.push_back(static_cast<std::uint32_t>(c));
+        }
   }
   for (std::size_t c = 1; c < begin_.size(); ++c) begin_[c] += begin_[c - 1];
   items_.resize(n_entries);
-  for (std::size_t f = nf; f-- > 0;) {
-    cells_of(f, [&](Key key) {
-      items_[--begin_[static_cast<std::size_t>(base_cell(key)) + 1]] = static_cast<Index>(f);
-    });
+  for (std::size_t f = nf, end = n_entries; f-- > 0;) {
+    const Range& g = ranges_[f];
+    if (!g.set) continue;
+    const std::size_t first = end - static_cast<std::size_t>(cells_in(g.low(), g.high()));
+    for (std::size_t e = first; e < end; ++e) items_[--begin_[entry_cell[e] + 1]] = static_cast<Index>(f);
+    end = first;
   }
   // begin_[c + 1] now holds where cell c starts: shift down so that begin_[c] does.
   std::copy(begin_.begin() + 1, begin_.end(), begin_.begin());
