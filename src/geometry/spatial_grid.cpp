@@ -159,19 +159,19 @@ void CornerGrid::rebuild(std::span<const Box> boxes, std::span<const Index> item
   constexpr std::size_t kSmallRest = 256;
   rest_.assign(items.begin(), items.end());
   while (!rest_.empty()) {
+    // The boxes' largest extents (reordered by the selection below; they are worked out again
+    // where each box is keyed).
+    const auto extent = [&](Index item) { return (boxes[item].hi - boxes[item].lo).maxCoeff(); };
     extent_.resize(rest_.size());
     tbb::parallel_for(Range(0, rest_.size(), kParallelGrain), [&](const Range& r) {
-      for (std::size_t e = r.begin(); e != r.end(); ++e) {
-        extent_[e] = (boxes[rest_[e]].hi - boxes[rest_[e]].lo).maxCoeff();
-      }
+      for (std::size_t e = r.begin(); e != r.end(); ++e) extent_[e] = extent(rest_[e]);
     });
     const double widest = *std::max_element(extent_.begin(), extent_.end());
     double cell = widest;
     if (rest_.size() > kSmallRest) {
-      sorted_ = extent_;
       const auto nth =
-          sorted_.begin() + static_cast<std::ptrdiff_t>(kShare * static_cast<double>(sorted_.size() - 1));
-      std::nth_element(sorted_.begin(), nth, sorted_.end());
+          extent_.begin() + static_cast<std::ptrdiff_t>(kShare * static_cast<double>(extent_.size() - 1));
+      std::nth_element(extent_.begin(), nth, extent_.end());
       cell = *nth;
     }
     if (!(cell > 0.0)) cell = widest;
@@ -192,7 +192,7 @@ void CornerGrid::rebuild(std::span<const Box> boxes, std::span<const Index> item
         const Vec3& c = boxes[rest_[e]].lo;
         entries_[e].item = rest_[e];
         entries_[e].key = kWider;
-        if (extent_[e] <= cell) {
+        if (extent(rest_[e]) <= cell) {
           entries_[e].key = key(coord(level, c.x(), 0), coord(level, c.y(), 1), coord(level, c.z(), 2));
         }
       }

@@ -132,7 +132,7 @@ class CornerGrid {
   // Scratch of rebuild(), kept for the next one.
   std::vector<Entry> entries_;
   std::vector<Index> rest_, wider_;
-  std::vector<double> extent_, sorted_;
+  std::vector<double> extent_;
 };
 
 template <class Visit>
