@@ -246,13 +246,37 @@ struct GradientScratch {
 /// e's first contribution, which sets it), or -1 where the side's region is not closed.
 constexpr std::int8_t kFirstEntry = 64;
 
+/// Walks the sides of vertex v's faces in the order the fill visits them (face by face, back then
+/// front): visit(k, entry, first) with k the side's closed row (-1 for a region not closed), entry
+/// the row's place among the closed regions met at v so far (`seen`, in order of first meeting)
+/// and first whether this side is the first to meet it.
+template <class RowOf, class Visit>
+void walk_sides(const FoamMesh& mesh, Index v, const RowOf& row_of, std::vector<Index>& seen,
+                const Visit& visit) {
+  const auto labels = mesh.face_labels();
+  seen.clear();
+  for (Index f : mesh.vertex_faces(VertexId(v))) {
+    const FaceLabels l = labels[static_cast<std::size_t>(f)];
+    for (const Index k : {row_of(l.back), row_of(l.front)}) {
+      if (k < 0) {
+        visit(k, std::size_t{0}, false);
+        continue;
+      }
+      const auto it = std::find(seen.begin(), seen.end(), k);
+      const bool first = it == seen.end();
+      const auto entry = static_cast<std::size_t>(it - seen.begin());
+      if (first) seen.push_back(k);
+      visit(k, entry, first);
+    }
+  }
+}
+
 /// Makes layout.plan_begin and layout.plan: per used vertex, two codes per face of its face list
 /// (back, then front), in the order the fill visits them.
 void make_fill_plan(const FoamMesh& mesh, const std::vector<Index>& row,
                     detail::VolumeLayout& layout) {
   const auto nv = static_cast<Index>(layout.offset.size()) - 1;
   const Label nr = static_cast<Label>(row.size());
-  const auto labels = mesh.face_labels();
   const auto row_of = [&](Label l) -> Index {
     return l >= 0 && l < nr ? row[static_cast<std::size_t>(l)] : -1;
   };
@@ -275,24 +299,14 @@ void make_fill_plan(const FoamMesh& mesh, const std::vector<Index>& row,
           std::int8_t* code =
               layout.plan.data() +
               2 * static_cast<std::size_t>(layout.plan_begin[static_cast<std::size_t>(v)]);
-          seen.clear();
-          for (Index f : mesh.vertex_faces(VertexId(v))) {
-            const FaceLabels l = labels[static_cast<std::size_t>(f)];
-            for (const Index k : {row_of(l.back), row_of(l.front)}) {
-              if (k >= 0) {
-                const auto it = std::find(seen.begin(), seen.end(), k);
-                if (it == seen.end()) {
-                  PLATEAU_ASSERT(seen.size() < static_cast<std::size_t>(kFirstEntry),
-                                 "more than 64 closed regions at a vertex");
-                  *code = static_cast<std::int8_t>(kFirstEntry + static_cast<int>(seen.size()));
-                  seen.push_back(k);
-                } else {
-                  *code = static_cast<std::int8_t>(it - seen.begin());
-                }
-              }
-              ++code;
+          walk_sides(mesh, v, row_of, seen, [&](Index k, std::size_t entry, bool first) {
+            if (k >= 0) {
+              PLATEAU_ASSERT(entry < static_cast<std::size_t>(kFirstEntry),
+                             "more than 64 closed regions at a vertex");
+              *code = static_cast<std::int8_t>(static_cast<int>(entry) + (first ? kFirstEntry : 0));
             }
-          }
+            ++code;
+          });
         }
       });
 }
@@ -353,13 +367,7 @@ void vertex_volume_gradients(const FoamMesh& mesh, const std::vector<Index>& row
       for (Index v = r.begin(); v < r.end(); ++v) {
         if (!used(v)) continue;
         layout.used[static_cast<std::size_t>(v)] = 1;
-        seen.clear();
-        for (Index f : mesh.vertex_faces(VertexId(v))) {
-          const FaceLabels l = labels[static_cast<std::size_t>(f)];
-          for (const Index k : {row_of(l.back), row_of(l.front)}) {
-            if (k >= 0 && std::find(seen.begin(), seen.end(), k) == seen.end()) seen.push_back(k);
-          }
-        }
+        walk_sides(mesh, v, row_of, seen, [](Index, std::size_t, bool) {});
         layout.offset[static_cast<std::size_t>(v) + 1] = static_cast<Index>(seen.size());
       }
     });
