@@ -7,6 +7,7 @@
 // inner wall of a cavity (the region surrounds something) and belongs to the pocket around it.
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <map>
 #include <numbers>
 #include <numeric>
@@ -172,13 +173,37 @@ void relabel(FoamMesh& mesh, const Shell& shell, Label label) {
 int split_region_components(FoamMesh& mesh, std::vector<std::string>* log) {
   Sides sides(2 * mesh.face_slots());
   join_wedges(mesh, sides);
-  // Shells of each closed region, keyed by the root of their sides (faces ascending).
+  const RegionTable& regions = mesh.regions();
+  const auto closed = [&regions](Label r) { return regions.contains(r) && regions.is_closed(r); };
+  // Which closed regions have sides in more than one shell: the first shell root met per region,
+  // then a flag. Only those regions are gathered below (a region of one shell keeps its label),
+  // which in a steady foam is none of them.
+  std::vector<Index> first_root(static_cast<std::size_t>(regions.size()), -1);
+  std::vector<std::uint8_t> several(static_cast<std::size_t>(regions.size()), 0);
+  bool any = false;
+  for (FaceId f : mesh.faces()) {
+    const FaceLabels l = mesh.labels(f);
+    for (bool front : {false, true}) {
+      const Label r = front ? l.front : l.back;
+      if (!closed(r)) continue;
+      const Index root = sides.root(side_node(f.idx, front));
+      Index& first = first_root[static_cast<std::size_t>(r)];
+      if (first < 0) {
+        first = root;
+      } else if (first != root) {
+        several[static_cast<std::size_t>(r)] = 1;
+        any = true;
+      }
+    }
+  }
+  if (!any) return 0;
+  // Shells of each such region, keyed by the root of their sides (faces ascending).
   std::map<Label, std::map<Index, Shell>> by_region;
   for (FaceId f : mesh.faces()) {
     const FaceLabels l = mesh.labels(f);
     for (bool front : {false, true}) {
       const Label r = front ? l.front : l.back;
-      if (!mesh.regions().contains(r) || !mesh.regions().is_closed(r)) continue;
+      if (!closed(r) || several[static_cast<std::size_t>(r)] == 0) continue;
       by_region[r][sides.root(side_node(f.idx, front))].faces.emplace_back(f.idx, front);
     }
   }

@@ -104,12 +104,29 @@ bool changed_meets(const ChangedFace& c, const Tri& t, const std::array<Vec3, 3>
 /// is more than FaceGrid::kMaxCells cells), less the removed faces and those of moved vertices
 /// (which are among the changed faces), once the boxes meet.
 bool crosses_other_films(const FoamMesh& mesh, const Preview& pv, const std::vector<std::array<Index, 3>>& faces,
-                         const SortedIds& removed, const FaceGrid& grid) {
-  std::vector<Index> moved;
+                         const std::vector<Index>& removed, const FaceGrid& grid) {
+  // Per face slot, whether the face is removed or has a moved corner (its replacement is among
+  // the changed faces): set for this call and cleared on the way out. Like the other buffers
+  // here, kept between calls on this thread.
+  thread_local std::vector<std::uint8_t> excluded;
+  thread_local std::vector<Index> excluded_list;
+  thread_local std::vector<ChangedFace> changed;
+  thread_local std::vector<std::pair<Index, std::uint64_t>> tests;
+  if (excluded.size() < static_cast<std::size_t>(mesh.face_slots())) excluded.resize(static_cast<std::size_t>(mesh.face_slots()), 0);
+  excluded_list.clear();
+  const auto exclude = [&](Index f) {
+    if (excluded[static_cast<std::size_t>(f)] == 0) excluded_list.push_back(f);
+    excluded[static_cast<std::size_t>(f)] = 1;
+  };
+  for (const Index f : removed) exclude(f);
   for (const auto& [v, p] : pv.moves)
-    for (Index f : mesh.vertex_faces(VertexId(v))) moved.push_back(f);
-  const SortedIds moved_faces(std::move(moved));
-  std::vector<ChangedFace> changed(faces.size());
+    for (Index f : mesh.vertex_faces(VertexId(v))) exclude(f);
+  struct Clear {
+    ~Clear() {
+      for (const Index f : excluded_list) excluded[static_cast<std::size_t>(f)] = 0;
+    }
+  } clear_on_return;
+  changed.resize(faces.size());
   bool small = changed.size() <= 64;
   std::array<std::int64_t, 3> all_lo{}, all_hi{};
   for (std::size_t i = 0; i < changed.size(); ++i) {
@@ -130,7 +147,7 @@ bool crosses_other_films(const FoamMesh& mesh, const Preview& pv, const std::vec
       all_hi[a] = i == 0 ? c.cell_hi[a] : std::max(all_hi[a], c.cell_hi[a]);
     }
   }
-  const auto stays = [&](Index f) { return !removed.count(f) && !moved_faces.count(f); };
+  const auto stays = [&](Index f) { return excluded[static_cast<std::size_t>(f)] == 0; };
   const auto corners = [&](const Tri& t, std::array<Vec3, 3>& q, Vec3& lo, Vec3& hi) {
     for (int k = 0; k < 3; ++k) q[k] = mesh.position(VertexId(t[k]));
     lo = q[0];
@@ -170,8 +187,7 @@ bool crosses_other_films(const FoamMesh& mesh, const Preview& pv, const std::vec
           });
         }
     // The marks are cleared before any test, so the next call starts from zero whatever happens.
-    std::vector<std::pair<Index, std::uint64_t>> tests;
-    tests.reserve(marked.size());
+    tests.clear();
     for (Index f : marked) {
       std::uint64_t& m = marks[static_cast<std::size_t>(f)];
       if (stays(f)) tests.emplace_back(f, m);
@@ -370,7 +386,7 @@ std::string check_rewrite(const FoamMesh& mesh, const Rewrite& r, const RewriteR
     std::vector<std::array<Index, 3>> faces;
     faces.reserve(changed.size());
     for (const Checked& c : changed) faces.push_back(c.v);
-    if (crosses_other_films(mesh, pv, faces, removed, *grid)) return "would make films cross";
+    if (crosses_other_films(mesh, pv, faces, r.remove_faces, *grid)) return "would make films cross";
   }
   return {};
 }
