@@ -3,6 +3,7 @@
 #pragma once
 
 #include <array>
+#include <cmath>
 #include <cstdint>
 #include <span>
 #include <utility>
@@ -28,6 +29,37 @@ bool triangles_intersect(const Tri& a, const Tri& b, std::span<const Vec3> pos);
 /// `pb[k]` the position of corner k. Coordinates must be finite.
 bool triangles_intersect(const Tri& a, const std::array<Vec3, 3>& pa, const Tri& b,
                          const std::array<Vec3, 3>& pb);
+
+/// Which side of the plane through triangle (p0, p1, p2) points lie on, for many points against one
+/// plane: the plane's edge vectors and normal are worked out once, and each point then costs three
+/// differences and two dot products. side(s) is the sign of the orientation of (p0, p1, p2, s)
+/// (+1 or -1, the convention fixed for this plane) where double arithmetic decides it, else 0:
+/// the evaluation's rounding error is below about 1e-15 times the sum of absolute products it
+/// adds, and only values beyond 1e-12 times that sum are signed, so a nonzero answer is the exact
+/// sign. A degenerate triangle (collinear corners) signs no point.
+class PlaneSide {
+ public:
+  PlaneSide(const Vec3& p0, const Vec3& p1, const Vec3& p2) : origin_(p0) {
+    const Vec3 a = p1 - p0;
+    const Vec3 b = p2 - p0;
+    normal_ = a.cross(b);
+    weight_ = {std::abs(a.y() * b.z()) + std::abs(a.z() * b.y()), std::abs(a.z() * b.x()) + std::abs(a.x() * b.z()),
+               std::abs(a.x() * b.y()) + std::abs(a.y() * b.x())};
+  }
+  [[nodiscard]] int side(const Vec3& s) const {
+    const Vec3 t = s - origin_;
+    const double det = normal_.dot(t);
+    const double sum = weight_.dot(t.cwiseAbs());
+    if (!(sum > 1e-280) || !std::isfinite(sum)) return 0;
+    const double bound = 1e-12 * sum;
+    return det > bound ? 1 : (det < -bound ? -1 : 0);
+  }
+
+ private:
+  Vec3 origin_;
+  Vec3 normal_;
+  Vec3 weight_;  ///< per component of the offset, the sum of absolute products in the normal's
+};
 
 /// Exact: true iff the closed segment [p, q] and the closed triangle (a, b, c) have a common point.
 /// Either may be degenerate (a point, or a triangle with collinear corners).

@@ -92,6 +92,22 @@ bool boxes_apart(const Vec3& alo, const Vec3& ahi, const Vec3& blo, const Vec3& 
   return (alo.array() > bhi.array()).any() || (ahi.array() < blo.array()).any();
 }
 
+/// True if plane `side` (of a triangle with corner keys `t`) certainly has every corner of `c` that
+/// is not a corner of t strictly on one side: then c meets that plane, and so the triangle, only in
+/// the hull of the corners they share, which triangles_intersect does not count. Needs at least
+/// one such corner, and a shared key must mean a shared position.
+bool plane_clears(const PlaneSide& side, const Tri& t, const Tri& c_keys, const std::array<Vec3, 3>& c_pos) {
+  int first = 0;
+  for (int k = 0; k < 3; ++k) {
+    const Index key = c_keys[k];
+    if (key == t[0] || key == t[1] || key == t[2]) continue;
+    const int s = side.side(c_pos[k]);
+    if (s == 0 || (first != 0 && s != first)) return false;
+    first = s;
+  }
+  return first != 0;
+}
+
 /// Exact test of changed face `c` against a face that stays (corners `t` at `q`), after the
 /// closed boxes are found to meet.
 bool changed_meets(const ChangedFace& c, const Tri& t, const std::array<Vec3, 3>& q, const Vec3& lo,
@@ -193,10 +209,13 @@ bool crosses_other_films(const FoamMesh& mesh, const Preview& pv, const std::vec
       if (stays(f)) tests.emplace_back(f, m);
       m = 0;
     }
-    // The changed faces' boxes side by side, and the box around them all.
+    // The changed faces' boxes and planes side by side, and the box around them all.
     thread_local std::vector<Vec3> box_lo, box_hi;
+    thread_local std::vector<PlaneSide> planes;
     box_lo.resize(changed.size());
     box_hi.resize(changed.size());
+    planes.clear();
+    for (const ChangedFace& c : changed) planes.emplace_back(c.p[0], c.p[1], c.p[2]);
     Vec3 union_lo = changed[0].lo, union_hi = changed[0].hi;
     for (std::size_t c = 0; c < changed.size(); ++c) {
       box_lo[c] = changed[c].lo;
@@ -210,9 +229,12 @@ bool crosses_other_films(const FoamMesh& mesh, const Preview& pv, const std::vec
       const Tri& t = mesh.tri(FaceId(f));
       corners(t, q, lo, hi);
       if (boxes_apart(lo, hi, union_lo, union_hi)) continue;
+      // Most pairs are cleared by the plane of the face that stays, set up once for all of them.
+      const PlaneSide side(q[0], q[1], q[2]);
       for (std::uint64_t m = mask; m != 0; m &= m - 1) {
         const auto c = static_cast<std::size_t>(std::countr_zero(m));
         if (boxes_apart(lo, hi, box_lo[c], box_hi[c])) continue;
+        if (plane_clears(side, t, changed[c].v, changed[c].p) || plane_clears(planes[c], changed[c].v, t, q)) continue;
         if (triangles_intersect(changed[c].v, changed[c].p, t, q)) return true;
       }
     }
@@ -228,10 +250,16 @@ bool crosses_other_films(const FoamMesh& mesh, const Preview& pv, const std::vec
       }
     }
   }
-  // Changed faces among themselves.
-  for (std::size_t i = 0; i < changed.size(); ++i)
-    for (std::size_t j = i + 1; j < changed.size(); ++j)
-      if (triangles_intersect(changed[i].v, changed[i].p, changed[j].v, changed[j].p)) return true;
+  // Changed faces among themselves (apart boxes, or the first face's plane, clear most pairs).
+  for (std::size_t i = 0; i < changed.size(); ++i) {
+    const ChangedFace& a = changed[i];
+    const PlaneSide side(a.p[0], a.p[1], a.p[2]);
+    for (std::size_t j = i + 1; j < changed.size(); ++j) {
+      const ChangedFace& b = changed[j];
+      if (boxes_apart(a.lo, a.hi, b.lo, b.hi) || plane_clears(side, a.v, b.v, b.p)) continue;
+      if (triangles_intersect(a.v, a.p, b.v, b.p)) return true;
+    }
+  }
   return false;
 }
 
