@@ -32,8 +32,9 @@ bool triangles_intersect(const Tri& a, const std::array<Vec3, 3>& pa, const Tri&
 
 /// Which side of the plane through triangle (p0, p1, p2) points lie on, for many points against one
 /// plane: the plane's edge vectors and normal are worked out once, and each point then costs three
-/// differences and two dot products. side(s) is the sign of the orientation of (p0, p1, p2, s)
-/// (+1 or -1, the convention fixed for this plane) where double arithmetic decides it, else 0:
+/// differences and two dot products. side(s) is the sign of ((p1 - p0) x (p2 - p0)) . (s - p0), the
+/// orientation of (p0, p1, p2, s) as CGAL's orientation() signs it, where double arithmetic
+/// decides it, else 0:
 /// the evaluation's rounding error is below about 1e-15 times the sum of absolute products it
 /// adds, and only values beyond 1e-12 times that sum are signed, so a nonzero answer is the exact
 /// sign. A degenerate triangle (collinear corners) signs no point.

@@ -385,6 +385,60 @@ TEST(SegmentIntersectsTriangle, RandomizedAgainstExactConstructions) {
   EXPECT_LT(hits, kTrials - kTrials / 20);
 }
 
+// ---- plane sides ------------------------------------------------------------------------------
+
+TEST(PlaneSide, AGivenSignIsTheExactOneAndClearCasesAreDecided) {
+  std::mt19937 rng(99);
+  int decided = 0, undecided = 0, near = 0;
+  const int kTrials = 40000;
+  for (int trial = 0; trial < kTrials; ++trial) {
+    // Small integers (exact arithmetic, many coplanar points), scaled and shifted lattices
+    // (rounded differences and products), and points put on the plane in double arithmetic and
+    // pushed off it by a few ulps, where only an exact evaluation can tell the side.
+    const int mode = trial % 4;
+    std::uniform_int_distribution<int> coord(0, 4);
+    const auto value = [&](int k) {
+      if (mode == 1) return 0.1 * k;
+      if (mode == 2) return 1e5 + 0.3 * k;
+      return static_cast<double>(k);
+    };
+    std::array<Vec3, 4> p;
+    for (Vec3& x : p) x = Vec3(value(coord(rng)), value(coord(rng)), value(coord(rng)));
+    if (mode == 3) {
+      const double u = std::uniform_real_distribution<double>(-1, 2)(rng);
+      const double v = std::uniform_real_distribution<double>(-1, 2)(rng);
+      p[3] = p[0] + u * (p[1] - p[0]) + v * (p[2] - p[0]);
+      const int ulps = std::uniform_int_distribution<int>(-3, 3)(rng);
+      for (int k = 0; k < std::abs(ulps); ++k) p[3].z() = std::nextafter(p[3].z(), ulps > 0 ? 10.0 : -10.0);
+    }
+    const int exact_sign = static_cast<int>(CGAL::orientation(exact(p[0]), exact(p[1]), exact(p[2]), exact(p[3])));
+    const int got = PlaneSide(p[0], p[1], p[2]).side(p[3]);
+    if (got != 0) {
+      ASSERT_EQ(got, exact_sign) << "trial " << trial << ": " << p[0].transpose() << " | " << p[1].transpose()
+                                 << " | " << p[2].transpose() << " | " << p[3].transpose();
+      ++decided;
+    } else {
+      ++undecided;
+    }
+    // On small integers the evaluation is exact: every nonzero sign is found.
+    if (mode == 0) {
+      EXPECT_EQ(got, exact_sign) << "trial " << trial;
+    }
+    if (mode == 3 && exact_sign != 0) ++near;
+  }
+  EXPECT_GT(decided, kTrials / 2);
+  EXPECT_GT(undecided, kTrials / 10);  // the coplanar and nearly coplanar cases
+  EXPECT_GT(near, kTrials / 20);       // points a few ulps off a plane were sampled
+}
+
+TEST(PlaneSide, DegenerateTrianglesSignNothing) {
+  const Vec3 a(0, 0, 0), b(1, 1, 1), c(2, 2, 2);
+  for (const Vec3& s : {Vec3(0, 0, 5), Vec3(-3, 1, 0), Vec3(1e6, -1e6, 3)}) {
+    EXPECT_EQ(PlaneSide(a, b, c).side(s), 0);
+    EXPECT_EQ(PlaneSide(a, a, b).side(s), 0);
+  }
+}
+
 // ---- the grid ---------------------------------------------------------------------------------
 
 TEST(BoxGrid, EveryOverlappingPairOwnedByExactlyOneCell) {

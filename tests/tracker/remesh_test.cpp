@@ -1,15 +1,22 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <array>
+#include <cstdint>
 #include <numbers>
+#include <random>
+#include <string>
+#include <vector>
 
 #include "fixtures.hpp"
 #include "plateau/generators.hpp"
 #include "plateau/geometry.hpp"
+#include "plateau/intersect.hpp"
 #include "plateau/mesh.hpp"
 #include "plateau/tracker.hpp"
 #include "tracker/face_grid.hpp"
 #include "tracker/remesh_ops.hpp"
+#include "plateau/rewrite.hpp"
 
 using namespace plateau;
 
@@ -394,4 +401,88 @@ TEST(RemoveFilmVertex, AvoidsEdgesTheMeshAlreadyHas) {
     on_chord += has(1) && has(3) ? 1 : 0;
   }
   EXPECT_EQ(on_chord, 1);  // the flap alone
+}
+
+namespace {
+
+/// Mean edge length over the triangles' sides (each interior edge counted once per face).
+double mean_side(const FoamMesh& m) {
+  double sum = 0;
+  std::int64_t n = 0;
+  for (FaceId f : m.faces()) {
+    const Tri& t = m.tri(f);
+    for (int k = 0; k < 3; ++k) {
+      sum += (m.position(VertexId(t[k])) - m.position(VertexId(t[(k + 1) % 3]))).norm();
+      ++n;
+    }
+  }
+  return sum / static_cast<double>(n);
+}
+
+/// check_rewrite's crossing verdict on random moves of one or two vertices, against an exact
+/// search of the moved mesh for triangle pairs with a moved face. The shape rules are switched
+/// off, so that only the fold and crossing tests can refuse.
+void expect_crossing_verdicts_exact(FoamMesh m, std::uint32_t seed, int trials) {
+  const double L = mean_side(m);
+  RewriteRules rules;
+  rules.min_angle_rad = 0;
+  rules.max_angle_rad = std::numbers::pi;
+  rules.min_area = 0;
+  rules.max_normal_turn_rad = 3.2;
+  rules.relative_quality = false;
+  const FaceGrid grid(m, 2.0 * L);
+  std::mt19937 rng(seed);
+  std::vector<Index> free;
+  for (VertexId v : m.vertices()) {
+    if (!m.constrained(v)) free.push_back(v.idx);
+  }
+  ASSERT_FALSE(free.empty());
+  std::uniform_int_distribution<std::size_t> pick(0, free.size() - 1);
+  std::normal_distribution<double> gauss(0.0, 1.0);
+  const std::array<double, 4> scales = {0.05, 0.3, 0.8, 2.0};
+  int crossing = 0, clear = 0, folds = 0;
+  for (int trial = 0; trial < trials; ++trial) {
+    Rewrite r;
+    const Index v = free[pick(rng)];
+    const double scale = scales[static_cast<std::size_t>(trial) % scales.size()] * L;
+    const auto moved = [&](Index u) {
+      return Vec3(m.position(VertexId(u)) + scale * Vec3(gauss(rng), gauss(rng), gauss(rng)).normalized());
+    };
+    r.moves.push_back({v, moved(v)});
+    if (trial % 3 == 0) {
+      // A neighbour too, when it is free.
+      const auto nbrs = m.vertex_neighbors(VertexId(v));
+      const Index w = nbrs[static_cast<std::size_t>(trial) % nbrs.size()].idx;
+      if (!m.constrained(VertexId(w))) r.moves.push_back({w, moved(w)});
+    }
+    const std::string why = check_rewrite(m, r, rules, &grid);
+    if (why == "would fold a film through another at a shared edge" || why == "would flip or fold a triangle") {
+      ++folds;
+      continue;
+    }
+    ASSERT_TRUE(why.empty() || why == "would make films cross") << why;
+    std::vector<Vec3> pos(m.positions().begin(), m.positions().end());
+    std::vector<Index> query;
+    for (const auto& [u, p] : r.moves) {
+      pos[static_cast<std::size_t>(u)] = p;
+      for (Index f : m.vertex_faces(VertexId(u))) query.push_back(f);
+    }
+    const bool crosses = !find_intersections_with(pos, m.triangles(), m.face_alive(), query).empty();
+    EXPECT_EQ(!why.empty(), crosses) << "trial " << trial << ": vertex " << v << " moved by " << scale;
+    (crosses ? crossing : clear) += 1;
+  }
+  // Both answers, many times each (the small moves are clear, some long ones cross).
+  EXPECT_GT(crossing, trials / 20);
+  EXPECT_GT(clear, trials / 20);
+  EXPECT_LT(folds, trials / 2);
+}
+
+}  // namespace
+
+TEST(Rewrite, CrossingVerdictsMatchAnExactSearchOfTheMovedMesh) {
+  // Junctions of three and four films (a 2 x 2 x 2 block of cells), and two bubbles with a
+  // narrow gap, where a moved face meets faces of its own film's neighbourhood and of the other
+  // bubble.
+  expect_crossing_verdicts_exact(prepared(make_lattice(2, 3)), 7, 3000);
+  expect_crossing_verdicts_exact(prepared(make_two_bubbles(6, 1.0, 0.05)), 11, 3000);
 }
