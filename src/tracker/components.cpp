@@ -44,8 +44,7 @@ struct Sides {
 };
 
 /// Joins the sides of faces that face a common wedge around each edge.
-void join_wedges(const FoamMesh& mesh, Sides& sides) {
-  const EdgeList edges = build_edges(mesh);
+void join_wedges(const FoamMesh& mesh, const EdgeList& edges, Sides& sides) {
   for (Index e = 0; e < edges.size(); ++e) {
     const auto faces = edges.faces_of(e);
     if (faces.size() < 2) continue;
@@ -170,9 +169,10 @@ void relabel(FoamMesh& mesh, const Shell& shell, Label label) {
 
 }  // namespace
 
-int split_region_components(FoamMesh& mesh, std::vector<std::string>* log) {
+int split_region_components(FoamMesh& mesh, std::vector<std::string>* log, const EdgeList* edges_now) {
   Sides sides(2 * mesh.face_slots());
-  join_wedges(mesh, sides);
+  const EdgeList built = edges_now ? EdgeList{} : build_edges(mesh);
+  join_wedges(mesh, edges_now ? *edges_now : built, sides);
   const RegionTable& regions = mesh.regions();
   const auto closed = [&regions](Label r) { return regions.contains(r) && regions.is_closed(r); };
   // Which closed regions have sides in more than one shell: the first shell root met per region,

@@ -215,7 +215,9 @@ int separate_singular_vertices(FoamMesh& mesh, double offset, const RewriteRules
 /// index, get new closed labels (RegionTable::add_closed). The target volume is shared in
 /// proportion to the measured volumes (an unset target stays unset). Faces are relabelled in
 /// place; the mesh needs no compaction. Returns the number of new regions; `log` gets one line per
-/// split region.
-int split_region_components(FoamMesh& mesh, std::vector<std::string>* log = nullptr);
+/// split region. `edges_now`, if given, must be build_edges() of the mesh as it is (it is built
+/// otherwise).
+int split_region_components(FoamMesh& mesh, std::vector<std::string>* log = nullptr,
+                            const EdgeList* edges_now = nullptr);
 
 }  // namespace plateau

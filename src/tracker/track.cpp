@@ -244,16 +244,19 @@ TrackerReport track(FoamMesh& mesh, const TrackerSettings& s) {
   std::int64_t edges_built_at = -1;
   std::vector<double> size;
   EdgeList edges;
+  const auto refresh_edges = [&] {
+    if (edges_built_at != changes()) {
+      edges = EdgeList{};  // released before the new one is built
+      edges = build_edges(mesh);
+      edges_built_at = changes();
+    }
+  };
   const auto refresh = [&](bool with_edges) {
     if (size_built_at != changes()) {
       size = sizing_field(mesh, s);
       size_built_at = changes();
     }
-    if (with_edges && edges_built_at != changes()) {
-      edges = EdgeList{};  // released before the new one is built
-      edges = build_edges(mesh);
-      edges_built_at = changes();
-    }
+    if (with_edges) refresh_edges();
   };
   // Splits: longest first (relative to the local target length).
   {
@@ -349,7 +352,9 @@ TrackerReport track(FoamMesh& mesh, const TrackerSettings& s) {
       // Four-film edges the vertex pops leave are opened directly; their new junctions may be
       // vertex-pop candidates again, so the loop goes on after any.
       if (popped == 0) {
-        popped = pop_edges(mesh, po, rules, &grid, &rep.events, &refused, edges_built_at == changes() ? &edges : nullptr);
+        // The edge list as the mesh is now, which the passes after reuse if nothing pops.
+        refresh_edges();
+        popped = pop_edges(mesh, po, rules, &grid, &rep.events, &refused, &edges);
       }
       // A candidate refused on one pass is tried again on the next: count the last pass only.
       if (popped == 0) {
@@ -365,7 +370,8 @@ TrackerReport track(FoamMesh& mesh, const TrackerSettings& s) {
   if (s.topology_changes && rep.merges + rep.pinches + rep.t1 > 0) {
     // Junctions and components are re-derived after every topology change.
     other_changes += separate_singular_vertices(mesh, s.merge_distance, rules, &grid, &rep.events);
-    other_changes += split_region_components(mesh, &rep.events);
+    refresh_edges();
+    other_changes += split_region_components(mesh, &rep.events, &edges);
   }
   // Flips towards Delaunay (a refusal here is the common "already fine" case: not counted).
   refresh(s.flips);
