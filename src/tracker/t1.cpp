@@ -31,6 +31,9 @@
 // than the new film's own area (the flow, which shrank the border, votes for it there, and the
 // construction moves only v). Forcing it whatever the rise made other sites alternate between
 // film and point contact every few steps in the 5 x 5 x 5 lattice.
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
 #include <algorithm>
 #include <array>
 #include <cstdint>
@@ -581,13 +584,31 @@ int pop_vertices(FoamMesh& mesh, const PopOptions& options, const RewriteRules& 
                  std::vector<std::string>* log, std::map<std::string, std::int64_t>* refusals) {
   int pops = 0;
   const Index n = mesh.vertex_slots();
+  // Which vertices are candidates is found for all of them in parallel as the pass starts. A pop
+  // replaces its vertex's faces by faces on copies of it (new vertices, past n) and on its ring,
+  // so it changes which regions meet at the vertices of that ring only: those are asked again in
+  // turn, the others keep the first answer.
+  std::vector<std::uint8_t> candidate(static_cast<std::size_t>(n), 0);
+  std::vector<std::uint8_t> ring_changed(static_cast<std::size_t>(n), 0);
+  tbb::parallel_for(tbb::blocked_range<Index>(0, n, kParallelGrain), [&](const tbb::blocked_range<Index>& r) {
+    for (Index v = r.begin(); v < r.end(); ++v) candidate[static_cast<std::size_t>(v)] = pop_candidate(mesh, v);
+  });
+  std::vector<Index> ring;
   for (Index v = 0; v < n; ++v) {
-    if (!pop_candidate(mesh, v) || pop_protected(mesh, v, options)) continue;
+    const auto k = static_cast<std::size_t>(v);
+    if (!(ring_changed[k] ? pop_candidate(mesh, v) : candidate[k] != 0) || pop_protected(mesh, v, options)) continue;
+    ring.clear();
+    for (Index f : mesh.vertex_faces(VertexId(v))) {
+      for (Index w : mesh.tri(FaceId(f))) ring.push_back(w);
+    }
     PopInfo info;
     const std::string why = pop_vertex(mesh, v, options, rules, grid, &info);
     if (!why.empty()) {
       if (refusals) ++(*refusals)[why];
       continue;
+    }
+    for (const Index w : ring) {
+      if (w < n) ring_changed[static_cast<std::size_t>(w)] = 1;
     }
     ++pops;
     if (log) {
