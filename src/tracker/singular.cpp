@@ -9,6 +9,7 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <array>
 #include <cstdint>
 #include <cmath>
 #include <limits>
@@ -30,6 +31,44 @@ Index find_root(std::vector<Index>& parent, Index i) {
 }
 
 }  // namespace
+
+bool has_several_fans(const FoamMesh& mesh, Index v) {
+  const auto faces = mesh.vertex_faces(VertexId(v));
+  const std::size_t n = faces.size();
+  if (n < 2) return false;
+  constexpr std::size_t kSmall = 32;
+  if (n > kSmall) return vertex_fans(mesh, v).size() >= 2;
+  // Each face's two corners besides v; faces sharing one share the edge to it. The fans as a
+  // union-find over the faces, on the stack.
+  std::array<std::array<Index, 2>, kSmall> other;
+  std::array<std::uint8_t, kSmall> parent;
+  for (std::size_t i = 0; i < n; ++i) {
+    int m = 0;
+    for (const Index w : mesh.tri(FaceId(faces[i]))) {
+      if (w == v) continue;
+      if (m == 2) return vertex_fans(mesh, v).size() >= 2;  // not a proper face of v
+      other[i][static_cast<std::size_t>(m++)] = w;
+    }
+    if (m != 2) return vertex_fans(mesh, v).size() >= 2;
+    parent[i] = static_cast<std::uint8_t>(i);
+  }
+  const auto root = [&parent](std::size_t i) {
+    while (parent[i] != i) i = parent[i] = parent[parent[i]];
+    return i;
+  };
+  for (std::size_t i = 0; i < n; ++i) {
+    for (std::size_t j = i + 1; j < n; ++j) {
+      const auto& a = other[i];
+      const auto& b = other[j];
+      if (a[0] == b[0] || a[0] == b[1] || a[1] == b[0] || a[1] == b[1]) parent[root(j)] = static_cast<std::uint8_t>(root(i));
+    }
+  }
+  const std::size_t first = root(0);
+  for (std::size_t i = 1; i < n; ++i) {
+    if (root(i) != first) return true;
+  }
+  return false;
+}
 
 std::vector<std::vector<Index>> vertex_fans(const FoamMesh& mesh, Index v) {
   std::vector<Index> faces(mesh.vertex_faces(VertexId(v)).begin(), mesh.vertex_faces(VertexId(v)).end());
@@ -146,7 +185,7 @@ int separate_singular_vertices(FoamMesh& mesh, double offset, const RewriteRules
   std::vector<std::uint8_t> singular(static_cast<std::size_t>(n), 0);
   tbb::parallel_for(tbb::blocked_range<Index>(0, n, 512), [&](const tbb::blocked_range<Index>& r) {
     for (Index v = r.begin(); v < r.end(); ++v) {
-      singular[static_cast<std::size_t>(v)] = mesh.alive(VertexId(v)) && vertex_fans(mesh, v).size() >= 2;
+      singular[static_cast<std::size_t>(v)] = mesh.alive(VertexId(v)) && has_several_fans(mesh, v);
     }
   });
   for (Index v = 0; v < n; ++v) {

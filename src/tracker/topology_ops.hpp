@@ -189,6 +189,10 @@ int pop_edges(FoamMesh& mesh, const PopOptions& options, const RewriteRules& rul
 /// Each fan is sorted; fans are ordered by their smallest face. A regular vertex has one fan.
 std::vector<std::vector<Index>> vertex_fans(const FoamMesh& mesh, Index v);
 
+/// Whether vertex_fans(mesh, v) has two or more fans, without building them for the usual few
+/// faces.
+bool has_several_fans(const FoamMesh& mesh, Index v);
+
 /// Separates a vertex with several fans into one vertex per fan. Each copy moves towards the
 /// area-weighted centroid of its fan by min(offset, a quarter of the fan's shortest edge at v),
 /// halved up to four times until check_rewrite accepts (no crossing, no inverted face). A

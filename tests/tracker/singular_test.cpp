@@ -170,3 +170,32 @@ TEST(Singular, TwoWireFansAreRefused) {
             "two fans hold wire edges: no copy may leave the wire");
   EXPECT_EQ(m.num_vertices(), 5);
 }
+
+TEST(Singular, SeveralFansTestAgreesWithTheFans) {
+  // Every vertex of hourglasses (one singular vertex of 2 fans), of a vertex shared by three
+  // tetrahedra (3 fans, 12 faces), of a wire-bounded frame and of a lattice block (triple and quad
+  // junctions, many faces per vertex).
+  std::vector<FoamMesh> meshes;
+  meshes.push_back(hourglass(1, 1));
+  meshes.push_back(hourglass(1, 2));
+  {
+    FoamMesh m = hourglass(1, 2);
+    m.add_vertex(Vec3(0.3, -0.2, 1.0));
+    m.add_vertex(Vec3(-0.2, 0.9, 0.3));
+    m.add_vertex(Vec3(0.8, 0.7, -0.6));
+    add_tetra(m, {0, 7, 8, 9}, 3, 0);
+    meshes.push_back(std::move(m));
+  }
+  meshes.push_back(std::move(make_cube_frame(2).mesh));
+  meshes.push_back(std::move(make_lattice(2, 2).mesh));
+  int singular = 0, regular = 0;
+  for (const FoamMesh& m : meshes) {
+    for (VertexId v : m.vertices()) {
+      const bool several = vertex_fans(m, v.idx).size() >= 2;
+      EXPECT_EQ(has_several_fans(m, v.idx), several) << "vertex " << v.idx;
+      (several ? singular : regular) += 1;
+    }
+  }
+  EXPECT_EQ(singular, 3);
+  EXPECT_GT(regular, 100);
+}
