@@ -350,33 +350,36 @@ std::string check_rewrite(const FoamMesh& mesh, const Rewrite& r, const RewriteR
   // swung past another film at a shared edge crosses it there (which a triangle-pair test, seeing
   // only the shared edge, cannot tell).
   {
-    std::vector<std::pair<Index, Index>> edges;
+    // The distinct edges, in the order met (any order gives the same answer); the buffers are
+    // kept between calls on this thread.
+    thread_local std::vector<std::pair<Index, Index>> edges;
+    edges.clear();
     for (const Checked& c : changed) {
       for (int k = 0; k < 3; ++k) {
         Index a = c.v[k], b = c.v[(k + 1) % 3];
         if (a > b) std::swap(a, b);
-        edges.emplace_back(a, b);
+        if (std::find(edges.begin(), edges.end(), std::pair{a, b}) == edges.end()) edges.emplace_back(a, b);
       }
     }
-    std::sort(edges.begin(), edges.end());
-    edges.erase(std::unique(edges.begin(), edges.end()), edges.end());
     struct Around {
       std::array<Index, 3> v;
       FaceLabels labels;
       double angle;
     };
-    std::vector<Around> around;
+    thread_local std::vector<Around> around;
     for (const auto& [a, b] : edges) {
       around.clear();
-      auto consider = [&](const std::array<Index, 3>& v, FaceLabels l) {
+      for (const auto& nf : r.add_faces) {
+        const auto& v = nf.v;
         const bool has_a = v[0] == a || v[1] == a || v[2] == a;
         const bool has_b = v[0] == b || v[1] == b || v[2] == b;
-        if (has_a && has_b) around.push_back({v, l, 0.0});
-      };
-      for (const auto& nf : r.add_faces) consider(nf.v, nf.labels);
+        if (has_a && has_b) around.push_back({v, nf.labels, 0.0});
+      }
       if (a >= 0) {
+        // Every face of a has a: those with b as well are around the edge.
         for (Index f : mesh.vertex_faces(VertexId(a))) {
-          if (!removed.count(f)) consider(mesh.tri(FaceId(f)), mesh.labels(FaceId(f)));
+          const Tri& t = mesh.tri(FaceId(f));
+          if ((t[0] == b || t[1] == b || t[2] == b) && !removed.count(f)) around.push_back({t, mesh.labels(FaceId(f)), 0.0});
         }
       }
       if (around.size() < 3) continue;  // two faces cannot be out of order
