@@ -7,10 +7,10 @@
 // point contact behind.
 #include <algorithm>
 #include <atomic>
+#include <cstdint>
 #include <limits>
 #include <optional>
 #include <map>
-#include <queue>
 #include <set>
 #include <sstream>
 
@@ -87,25 +87,36 @@ Vec3 normal_into(const FoamMesh& mesh, Index v, Label into) {
 
 /// Hop distance from every vertex to the nearest junction or constrained vertex, capped at `cap`.
 std::vector<int> hops_to_features(const FoamMesh& mesh, int cap) {
-  std::vector<int> hops(mesh.vertex_slots(), cap);
-  std::queue<Index> queue;
-  for (Index v = 0; v < mesh.vertex_slots(); ++v) {
-    if (!mesh.alive(VertexId(v))) continue;
-    if (mesh.constrained(VertexId(v)) || !sheet_regions(mesh, v)) {
-      hops[v] = 0;
-      queue.push(v);
+  const Index n = mesh.vertex_slots();
+  std::vector<int> hops(static_cast<std::size_t>(n), cap);
+  // The sources are found in parallel; then breadth first, one ring at a time, through the faces'
+  // corners (a hop count does not depend on the order in which a ring is visited).
+  std::vector<std::uint8_t> source(static_cast<std::size_t>(n), 0);
+  tbb::parallel_for(tbb::blocked_range<Index>(0, n, kParallelGrain), [&](const tbb::blocked_range<Index>& r) {
+    for (Index v = r.begin(); v < r.end(); ++v) {
+      source[static_cast<std::size_t>(v)] =
+          mesh.alive(VertexId(v)) && (mesh.constrained(VertexId(v)) || !sheet_regions(mesh, v));
     }
+  });
+  std::vector<Index> ring, next;
+  for (Index v = 0; v < n; ++v) {
+    if (source[static_cast<std::size_t>(v)] == 0) continue;
+    hops[static_cast<std::size_t>(v)] = 0;
+    ring.push_back(v);
   }
-  while (!queue.empty()) {
-    const Index v = queue.front();
-    queue.pop();
-    if (hops[v] + 1 >= cap) continue;
-    for (VertexId w : mesh.vertex_neighbors(VertexId(v))) {
-      if (hops[w.idx] > hops[v] + 1) {
-        hops[w.idx] = hops[v] + 1;
-        queue.push(w.idx);
+  for (int d = 0; d + 1 < cap && !ring.empty(); ++d) {
+    next.clear();
+    for (const Index v : ring) {
+      for (const Index f : mesh.vertex_faces(VertexId(v))) {
+        for (const Index w : mesh.tri(FaceId(f))) {
+          if (hops[static_cast<std::size_t>(w)] > d + 1) {
+            hops[static_cast<std::size_t>(w)] = d + 1;
+            next.push_back(w);
+          }
+        }
       }
     }
+    ring.swap(next);
   }
   return hops;
 }
