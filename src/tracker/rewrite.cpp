@@ -35,6 +35,30 @@ Quality triangle_quality(const Vec3& a, const Vec3& b, const Vec3& c) {
   return q;
 }
 
+/// Limits on a triangle's angles, for certifying without arctangents that angles lie within them.
+struct AngleLimits {
+  double cos_lo, sin_lo, cos_hi, sin_hi;
+  AngleLimits(double lo, double hi) : cos_lo(std::cos(lo)), sin_lo(std::sin(lo)), cos_hi(std::cos(hi)), sin_hi(std::sin(hi)) {}
+};
+
+/// True if every corner angle of (a, b, c), as triangle_quality() computes it, certainly lies in
+/// [lo, hi]. For a corner with s = |u × v| and c = u · v (the values the arctangent is taken of)
+/// the angle φ satisfies s cos t − c sin t = r sin(φ − t), r = |(s, c)|, so a value beyond 1e-9
+/// (s + |c|) puts φ more than 1e-9 past t, far beyond the rounding of this test and of the
+/// arctangent. Otherwise (near a limit, or degenerate) it answers false.
+bool angles_certainly_within(const Vec3& a, const Vec3& b, const Vec3& c, const AngleLimits& lim) {
+  const std::array<Vec3, 3> x{a, b, c};
+  for (int k = 0; k < 3; ++k) {
+    const Vec3 u = x[(k + 1) % 3] - x[k];
+    const Vec3 v = x[(k + 2) % 3] - x[k];
+    const double sn = u.cross(v).norm();
+    const double cs = u.dot(v);
+    const double margin = 1e-9 * (sn + std::abs(cs));
+    if (!(sn * lim.cos_lo - cs * lim.sin_lo > margin) || !(sn * lim.cos_hi - cs * lim.sin_hi < -margin)) return false;
+  }
+  return true;
+}
+
 /// The mesh as it will be after the rewrite, seen through the few vertices and faces it touches.
 struct Preview {
   const FoamMesh& mesh;
@@ -311,15 +335,19 @@ std::string check_rewrite(const FoamMesh& mesh, const Rewrite& r, const RewriteR
       }
     }
   }
+  const AngleLimits limits(rules.min_angle_rad, rules.max_angle_rad);
   for (const Checked& c : changed) {
     const Vec3 a = pv.position(c.v[0]);
     const Vec3 b = pv.position(c.v[1]);
     const Vec3 d = pv.position(c.v[2]);
-    const Quality q = triangle_quality(a, b, d);
+    // Angles certainly within the limits pass both angle tests whatever their values: only the
+    // area is needed then.
+    const bool within = angles_certainly_within(a, b, d, limits);
+    const Quality q = within ? Quality{0, 0, triangle_area(a, b, d)} : triangle_quality(a, b, d);
     const bool relax = rules.relative_quality && !r.remove_faces.empty();
     if (q.area < rules.min_area && !(relax && q.area >= smallest_area)) return "would create a triangle below the minimum area";
-    if (q.min_angle < rules.min_angle_rad && !(relax && q.min_angle >= worst_min_angle)) return "would create a triangle angle below the minimum";
-    if (q.max_angle > rules.max_angle_rad && !(relax && q.max_angle <= worst_max_angle)) return "would create a triangle angle above the maximum";
+    if (!within && q.min_angle < rules.min_angle_rad && !(relax && q.min_angle >= worst_min_angle)) return "would create a triangle angle below the minimum";
+    if (!within && q.max_angle > rules.max_angle_rad && !(relax && q.max_angle <= worst_max_angle)) return "would create a triangle angle above the maximum";
     if (c.parent >= 0) {
       const Tri& t = mesh.tri(FaceId(c.parent));
       const Vec3 n0 = triangle_area_normal(mesh.position(VertexId(t[0])), mesh.position(VertexId(t[1])),

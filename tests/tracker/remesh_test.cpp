@@ -486,3 +486,47 @@ TEST(Rewrite, CrossingVerdictsMatchAnExactSearchOfTheMovedMesh) {
   expect_crossing_verdicts_exact(prepared(make_lattice(2, 3)), 7, 3000);
   expect_crossing_verdicts_exact(prepared(make_two_bubbles(6, 1.0, 0.05)), 11, 3000);
 }
+
+TEST(Rewrite, AngleVerdictsMatchTheArctangentsOfTheMovedFaces) {
+  // The centre of a flat hexagon moved to random points: each verdict on the angle limits must be
+  // what the faces' corner angles (atan2 of |u x v| and u . v) give, in the faces' order.
+  FoamMesh m = hexagon_film(Vec3::Zero());
+  RewriteRules rules;
+  rules.min_angle_rad = 20 * std::numbers::pi / 180;
+  rules.max_angle_rad = 120 * std::numbers::pi / 180;
+  rules.min_area = 0;
+  rules.max_normal_turn_rad = 3.2;
+  rules.check_clearance = false;
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> where(-0.9, 0.9);
+  int below = 0, above = 0, fine = 0;
+  for (int trial = 0; trial < 4000; ++trial) {
+    const Vec3 p(where(rng), where(rng), trial % 2 == 0 ? 0.0 : 0.05 * where(rng));
+    Rewrite r;
+    r.moves.push_back({0, p});
+    std::string expected;
+    for (Index f : m.vertex_faces(VertexId(0))) {
+      const Tri& t = m.tri(FaceId(f));
+      std::array<Vec3, 3> x;
+      for (int k = 0; k < 3; ++k) x[k] = t[k] == 0 ? p : m.position(VertexId(t[k]));
+      double lo = std::numbers::pi, hi = 0;
+      for (int k = 0; k < 3; ++k) {
+        const Vec3 u = x[(k + 1) % 3] - x[k];
+        const Vec3 v = x[(k + 2) % 3] - x[k];
+        const double angle = std::atan2(u.cross(v).norm(), u.dot(v));
+        lo = std::min(lo, angle);
+        hi = std::max(hi, angle);
+      }
+      if (lo < rules.min_angle_rad) expected = "would create a triangle angle below the minimum";
+      else if (hi > rules.max_angle_rad) expected = "would create a triangle angle above the maximum";
+      if (!expected.empty()) break;
+    }
+    const std::string got = check_rewrite(m, r, rules, nullptr);
+    if (got == "would flip or fold a triangle") continue;
+    EXPECT_EQ(got, expected) << "trial " << trial << ": centre at " << p.transpose();
+    (expected.empty() ? fine : (expected.find("below") != std::string::npos ? below : above)) += 1;
+  }
+  EXPECT_GT(below, 400);
+  EXPECT_GT(above, 100);
+  EXPECT_GT(fine, 100);
+}
