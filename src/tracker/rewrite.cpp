@@ -188,6 +188,10 @@ bool crosses_other_films(const FoamMesh& mesh, const Preview& pv, const std::vec
     }
   }
   const auto stays = [&](Index f) { return excluded[static_cast<std::size_t>(f)] == 0; };
+  // The changed faces' planes, for the pair tests against faces that stay and among themselves.
+  thread_local std::vector<PlaneSide> planes;
+  planes.clear();
+  for (const ChangedFace& c : changed) planes.emplace_back(c.p[0], c.p[1], c.p[2]);
   const auto corners = [&](const Tri& t, std::array<Vec3, 3>& q, Vec3& lo, Vec3& hi) {
     for (int k = 0; k < 3; ++k) q[k] = mesh.position(VertexId(t[k]));
     lo = q[0];
@@ -233,13 +237,10 @@ bool crosses_other_films(const FoamMesh& mesh, const Preview& pv, const std::vec
       if (stays(f)) tests.emplace_back(f, m);
       m = 0;
     }
-    // The changed faces' boxes and planes side by side, and the box around them all.
+    // The changed faces' boxes side by side, and the box around them all.
     thread_local std::vector<Vec3> box_lo, box_hi;
-    thread_local std::vector<PlaneSide> planes;
     box_lo.resize(changed.size());
     box_hi.resize(changed.size());
-    planes.clear();
-    for (const ChangedFace& c : changed) planes.emplace_back(c.p[0], c.p[1], c.p[2]);
     Vec3 union_lo = changed[0].lo, union_hi = changed[0].hi;
     for (std::size_t c = 0; c < changed.size(); ++c) {
       box_lo[c] = changed[c].lo;
@@ -277,10 +278,9 @@ bool crosses_other_films(const FoamMesh& mesh, const Preview& pv, const std::vec
   // Changed faces among themselves (apart boxes, or the first face's plane, clear most pairs).
   for (std::size_t i = 0; i < changed.size(); ++i) {
     const ChangedFace& a = changed[i];
-    const PlaneSide side(a.p[0], a.p[1], a.p[2]);
     for (std::size_t j = i + 1; j < changed.size(); ++j) {
       const ChangedFace& b = changed[j];
-      if (boxes_apart(a.lo, a.hi, b.lo, b.hi) || plane_clears(side, a.v, b.v, b.p)) continue;
+      if (boxes_apart(a.lo, a.hi, b.lo, b.hi) || plane_clears(planes[i], a.v, b.v, b.p)) continue;
       if (triangles_intersect(a.v, a.p, b.v, b.p)) return true;
     }
   }
