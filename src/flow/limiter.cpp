@@ -28,6 +28,13 @@
 //   ends are on one side, by the direction from its centroid to the edge's midpoint, or by its
 //   bounding sphere);
 // - sharing nothing: the bounding spheres, or the direction between the centroids.
+// Before any pair, each vertex whose faces form one closed fan that projects onto a plane as a
+// star (see star_clears()) gets one bound for all of its pairs sharing only it: seen along the
+// fan's mean normal, the faces are sectors around the vertex, and the far edge of one is at least
+// its distance r from the vertex times sin(min(gap, 90°)) from any sector it does not touch, the
+// gap being at least the narrowest sector. If that exceeds the largest relative motion in the
+// closed ring (twice the largest move relative to the vertex) plus δ, with room for rounding, none
+// of those pairs holds a primitive pair that could close, and they are skipped.
 // Pairs that are not cleared fall back to cheap per-primitive bounds and then exact distances.
 // After a round of scaling only the triangle pairs around scaled vertices are examined again,
 // with those triangles' motion bounds recomputed (a shortened move can make a pair's relative
@@ -43,6 +50,7 @@
 #include <cmath>
 #include <limits>
 
+#include "flow/limiter_star.hpp"
 #include "geometry/spatial_grid.hpp"
 #include "plateau/flow.hpp"
 #include "plateau/intersect.hpp"
@@ -227,13 +235,107 @@ double plane_distance_below(const FaceData& fd, const Vec3& r, const Vec3& p) {
   return std::abs(off.dot(fd.normal.vec())) - kNormalError * off.cwiseAbs().sum();
 }
 
+}  // namespace
+
+namespace detail {
+
+bool star_clears(std::span<const Index> faces, std::span<const Tri> tris, Index a, std::span<const Vec3> x,
+                 std::span<const Vec3> d, double delta) {
+  constexpr std::size_t kMaxFaces = 32;
+  const std::size_t k = faces.size();
+  if (k < 4 || k > kMaxFaces) return false;  // under four faces, no two share only a
+  const Vec3 xa = x[static_cast<std::size_t>(a)];
+  const Vec3 da = d[static_cast<std::size_t>(a)];
+  // The other two corners of each face, relative to a; the fan's normal (the faces' area
+  // vectors, each turned to agree with the first); the largest move in the ring relative to a's.
+  std::array<Index, kMaxFaces> from{}, to{};
+  std::array<Vec3, kMaxFaces> p, q;
+  Vec3 n = Vec3::Zero();
+  Vec3 first = Vec3::Zero();
+  double rho2 = 0;
+  for (std::size_t i = 0; i < k; ++i) {
+    const Tri& t = tris[static_cast<std::size_t>(faces[i])];
+    const int c = t[0] == a ? 0 : (t[1] == a ? 1 : 2);
+    from[i] = t[(c + 1) % 3];
+    to[i] = t[(c + 2) % 3];
+    p[i] = x[static_cast<std::size_t>(from[i])] - xa;
+    q[i] = x[static_cast<std::size_t>(to[i])] - xa;
+    const Vec3 m = p[i].cross(q[i]);
+    if (i == 0) first = m;
+    n += m.dot(first) < 0 ? Vec3(-m) : m;
+    rho2 = std::max({rho2, (d[static_cast<std::size_t>(from[i])] - da).squaredNorm(),
+                     (d[static_cast<std::size_t>(to[i])] - da).squaredNorm()});
+  }
+  const double nn = n.norm();
+  if (!(nn > 0)) return false;
+  n /= nn;
+  // A direction across n, for the side of the first axis a point is on.
+  int axis = 0;
+  for (int j = 1; j < 3; ++j) {
+    if (std::abs(n[j]) < std::abs(n[axis])) axis = j;
+  }
+  const Vec3 across = n.cross(Vec3::Unit(axis));
+  // Seen along n, each face is a sector turning counterclockwise from `from` to `to` (the 2-D
+  // cross product of two points is the triple product with n, their dot product and lengths those
+  // of the parts across n), by less than a half-turn and by a sine of at least 1e-4 (so that its
+  // sense is certain). Gathered: the smallest distance of a far edge's line from the vertex, the
+  // smallest sine (1 past a right angle), and how often the sectors cross the far side of the
+  // line through a along `across` x n.
+  double r2 = std::numeric_limits<double>::infinity();
+  double s2 = 1;
+  int crossings = 0;
+  double scale = 0;
+  for (std::size_t i = 0; i < k; ++i) {
+    double cr = n.dot(p[i].cross(q[i]));
+    if (cr < 0) {
+      std::swap(p[i], q[i]);
+      std::swap(from[i], to[i]);
+      cr = -cr;
+    }
+    const double pn = p[i].dot(n);
+    const double qn = q[i].dot(n);
+    const double pp = p[i].squaredNorm() - pn * pn;
+    const double qq = q[i].squaredNorm() - qn * qn;
+    const double cr2 = cr * cr;
+    if (!(cr2 >= 1e-8 * pp * qq) || !(pp > 0 && qq > 0)) return false;
+    const double dot = p[i].dot(q[i]) - pn * qn;
+    if (dot > 0) s2 = std::min(s2, cr2 / (pp * qq));
+    const double en = qn - pn;
+    r2 = std::min(r2, cr2 / ((q[i] - p[i]).squaredNorm() - en * en));
+    if (p[i].dot(across) < 0 && q[i].dot(across) >= 0) ++crossings;
+    scale = std::max({scale, p[i].squaredNorm(), q[i].squaredNorm()});
+  }
+  if (crossings != 1) return false;
+  // One closed chain: the starts distinct, and each the end of exactly one sector (so the ends
+  // are the same vertices); with every sector turning the same way and the chain winding once
+  // around the vertex, the sectors meet only along their shared sides.
+  for (std::size_t i = 0; i < k; ++i) {
+    int ends = 0;
+    for (std::size_t j = 0; j < k; ++j) {
+      if (j != i && from[j] == from[i]) return false;
+      ends += to[j] == from[i] ? 1 : 0;
+    }
+    if (ends != 1) return false;
+  }
+  // Projection does not lengthen distances: every primitive pair of two faces sharing only a is
+  // at least sqrt(r2 s2) apart, and closes by at most 2 rho. The relative margins (and the
+  // absolute one, against the rounding of coordinates far from the origin) are far beyond the
+  // rounding of this bound and of the pair tests' own distances and closing bounds.
+  const double apart = std::sqrt(r2 * s2) * (1 - 1e-6) - 1e-12 * (std::sqrt(scale) + xa.cwiseAbs().maxCoeff());
+  return apart > 2 * std::sqrt(rho2) * (1 + 1e-6) + delta;
+}
+
+}  // namespace detail
+
+namespace {
+
 /// The triangle pair test: finds the primitive pairs of two triangles that the current
 /// displacements would bring within δ.
 class PairExaminer {
  public:
   PairExaminer(std::span<const Vec3> before, const std::vector<Vec3>& disp,
-               const std::vector<FaceData>& faces, double delta)
-      : x_(before), disp_(disp), faces_(faces), delta_(delta) {}
+               const std::vector<FaceData>& faces, const std::vector<std::uint8_t>& star_clear, double delta)
+      : x_(before), disp_(disp), faces_(faces), star_clear_(star_clear), delta_(delta) {}
 
   /// Calls keep(p) for every violating primitive pair p of triangles fi and gi.
   template <class Keep>
@@ -265,6 +367,7 @@ class PairExaminer {
       if (towards.norm() - df.radius - dg.radius > reach) return;
       if (apart_along(towards, f, g, reach)) return;
     } else if (shared == 1) {
+      if (star_clear_[static_cast<std::size_t>(f[in_f[0]])] != 0) return;
       if (edge_clear(f[(in_f[0] + 1) % 3], f[(in_f[0] + 2) % 3], gi, reach) &&
           edge_clear(g[(in_g[0] + 1) % 3], g[(in_g[0] + 2) % 3], fi, reach)) {
         return;
@@ -411,6 +514,7 @@ class PairExaminer {
   std::span<const Vec3> x_;
   const std::vector<Vec3>& disp_;
   const std::vector<FaceData>& faces_;
+  const std::vector<std::uint8_t>& star_clear_;  ///< per vertex: its pairs sharing only it are clear
   double delta_;
 };
 
@@ -426,6 +530,7 @@ struct Workspace {
   std::vector<double> factor;
   std::vector<std::uint8_t> dirty;
   std::vector<Index> dirty_faces;
+  std::vector<std::uint8_t> star_clear;
   spatial::CornerGrid grid;
 };
 
@@ -489,7 +594,16 @@ LimiterReport limit_displacements(FoamMesh& mesh, std::span<const Vec3> before, 
   // only shortens moves, so the boxes stay valid for every round.
   spatial::CornerGrid& grid = ws.grid;
   grid.rebuild(boxes, live);
-  const PairExaminer examiner(before, disp, faces, delta);
+  // Vertices whose pairs of faces sharing only them are all clear (see star_clears()).
+  std::vector<std::uint8_t>& star_clear = ws.star_clear;
+  star_clear.resize(nv);
+  tbb::parallel_for(tbb::blocked_range<Index>(0, nv, kParallelGrain), [&](const tbb::blocked_range<Index>& r) {
+    for (Index v = r.begin(); v != r.end(); ++v) {
+      star_clear[v] = mesh.alive(VertexId(v)) &&
+                      detail::star_clears(mesh.vertex_faces(VertexId(v)), tris, v, before, disp, delta);
+    }
+  });
+  const PairExaminer examiner(before, disp, faces, star_clear, delta);
 
   std::vector<double>& factor = ws.factor;
   factor.assign(nv, 1.0);
@@ -545,9 +659,12 @@ LimiterReport limit_displacements(FoamMesh& mesh, std::span<const Vec3> before, 
     std::sort(dirty_faces.begin(), dirty_faces.end());
     dirty_faces.erase(std::unique(dirty_faces.begin(), dirty_faces.end()), dirty_faces.end());
     // The triangles' motion summaries follow the shortened moves (the means and spreads can grow).
+    // So do the ring motions of the scaled vertices and their neighbours: their stars are no
+    // longer taken as clear.
     for (const Index f : dirty_faces) {
       dirty[f] = 1;
       set_face_motion(faces[f], disp);
+      for (const Index v : tris[f]) star_clear[v] = 0;
     }
   }
   for (Index v = 0; v < nv; ++v) {

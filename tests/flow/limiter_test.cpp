@@ -9,6 +9,7 @@
 #include <numbers>
 #include <random>
 
+#include "flow/limiter_star.hpp"
 #include "plateau/flow.hpp"
 #include "plateau/generators.hpp"
 #include "plateau/geometry.hpp"
@@ -541,4 +542,161 @@ TEST(Limiter, ResultDoesNotDependOnTheThreadCount) {
   EXPECT_EQ(rep[0].limited, rep[1].limited);
   EXPECT_EQ(rep[0].candidates, rep[1].candidates);
   EXPECT_EQ(result[0], result[1]);
+}
+
+// ---- the star test: one bound for every pair of faces around a vertex sharing only it ----------
+
+namespace {
+
+/// A closed fan of k faces around a vertex at `o` (the first vertex), the rim at jittered angles
+/// (swapped out of order when `fold`), random radii and heights (curved by `bend`), some faces
+/// listed against the fan's sense.
+FoamMesh random_star(std::mt19937& rng, const Vec3& o, int k, double bend, bool fold) {
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  FoamMesh m;
+  const Index a = m.add_vertex(o).idx;
+  std::vector<double> angle(static_cast<std::size_t>(k));
+  for (int i = 0; i < k; ++i) angle[static_cast<std::size_t>(i)] = 2 * std::numbers::pi * (i + 0.9 * (unit(rng) - 0.5)) / k;
+  if (fold) std::swap(angle[0], angle[2]);
+  for (int i = 0; i < k; ++i) {
+    const double r = 0.3 + 1.2 * unit(rng);
+    const double t = angle[static_cast<std::size_t>(i)];
+    const double z = bend * r * r * (unit(rng) - 0.3) + 0.05 * (unit(rng) - 0.5);
+    m.add_vertex(o + Vec3(r * std::cos(t), r * std::sin(t), z));
+  }
+  for (int i = 0; i < k; ++i) {
+    const Index b = a + 1 + i;
+    const Index c = a + 1 + (i + 1) % k;
+    if (unit(rng) < 0.3) {
+      m.add_face({a, c, b}, {0, 1});
+    } else {
+      m.add_face({a, b, c}, {1, 0});
+    }
+  }
+  return m;
+}
+
+/// Pairs of faces around vertex a sharing only it, in which some point-triangle or edge-edge pair
+/// sharing no vertex could come within delta: the largest difference of its corners'
+/// displacements reaches its gap less delta (the limiter's own closing bound, never larger).
+int closable_pairs(const FoamMesh& m, Index a, const std::vector<Vec3>& d, double delta) {
+  const auto faces = m.vertex_faces(VertexId(a));
+  const auto pos = m.positions();
+  const auto closes = [&](std::initializer_list<Index> mine, std::initializer_list<Index> theirs, double gap) {
+    double rel = 0, own = 0, other = 0;
+    for (const Index p : mine) {
+      own = std::max(own, d[p].norm());
+      for (const Index q : theirs) rel = std::max(rel, (d[p] - d[q]).norm());
+    }
+    for (const Index q : theirs) other = std::max(other, d[q].norm());
+    return std::min(rel, own + other) >= gap - delta;
+  };
+  int count = 0;
+  for (std::size_t i = 0; i < faces.size(); ++i) {
+    for (std::size_t j = i + 1; j < faces.size(); ++j) {
+      const Tri& f = m.tri(FaceId(faces[i]));
+      const Tri& g = m.tri(FaceId(faces[j]));
+      int shared = 0;
+      for (const Index u : f) shared += std::count(g.begin(), g.end(), u) > 0 ? 1 : 0;
+      if (shared != 1) continue;
+      bool any = false;
+      for (int side = 0; side < 2; ++side) {
+        const Tri& s = side == 0 ? f : g;
+        const Tri& t = side == 0 ? g : f;
+        for (const Index p : s) {
+          if (std::count(t.begin(), t.end(), p) > 0) continue;
+          any = any || closes({p}, {t[0], t[1], t[2]}, tri_point_distance(pos[p], pos[t[0]], pos[t[1]], pos[t[2]]));
+        }
+      }
+      for (int x = 0; x < 3; ++x) {
+        for (int y = 0; y < 3; ++y) {
+          const Index p0 = f[x], p1 = f[(x + 1) % 3], q0 = g[y], q1 = g[(y + 1) % 3];
+          if (p0 == q0 || p0 == q1 || p1 == q0 || p1 == q1) continue;
+          any = any || closes({p0, p1}, {q0, q1}, seg_seg_distance(pos[p0], pos[p1], pos[q0], pos[q1]));
+        }
+      }
+      count += any ? 1 : 0;
+    }
+  }
+  return count;
+}
+
+}  // namespace
+
+TEST(LimiterStar, ClearStarsHoldNoPairThatCouldClose) {
+  // Fans of 4 to 14 faces, flat to strongly curved, near the origin and far from it, their
+  // vertices moved by anything from a ten-thousandth of their size to all of it. Wherever the
+  // star test answers that every pair sharing only the centre is clear, each such pair is checked
+  // primitive by primitive; the test must also clear most fans moved by little and refuse every
+  // fan in which some pair could close.
+  std::mt19937 rng(31);
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  std::normal_distribution<double> dir(0.0, 1.0);
+  const double delta = 1e-3;
+  int cleared = 0, cleared_small = 0, small = 0, closable = 0, closable_refused = 0;
+  for (int trial = 0; trial < 4000; ++trial) {
+    const Vec3 o = trial % 4 == 3 ? Vec3(1e5, -2e5, 3e5) : Vec3(0.1, 0.2, 0.3);
+    const int k = 4 + static_cast<int>(unit(rng) * 11);
+    const double bend = trial % 3 == 0 ? 0.0 : 1.5 * unit(rng);
+    const FoamMesh m = random_star(rng, o, k, bend, false);
+    const double scale = std::pow(10.0, -4.0 + 4.0 * unit(rng));
+    std::vector<Vec3> d(static_cast<std::size_t>(m.vertex_slots()));
+    for (Vec3& v : d) v = scale * unit(rng) * Vec3(dir(rng), dir(rng), dir(rng)).normalized();
+    const bool clear = detail::star_clears(m.vertex_faces(VertexId(0)), m.triangles(), 0, m.positions(), d, delta);
+    const int bad = closable_pairs(m, 0, d, delta);
+    if (clear) {
+      ++cleared;
+      EXPECT_EQ(bad, 0) << "trial " << trial;
+    }
+    if (bad > 0) {
+      ++closable;
+      closable_refused += clear ? 0 : 1;
+    }
+    if (scale < 1e-2 && bend == 0.0) {
+      ++small;
+      cleared_small += clear ? 1 : 0;
+    }
+  }
+  EXPECT_EQ(closable_refused, closable);
+  EXPECT_GT(closable, 300);
+  EXPECT_GT(cleared, 1200);
+  EXPECT_GT(cleared_small, small * 9 / 10);
+}
+
+TEST(LimiterStar, OnlyOneClosedFanAroundTheVertexIsTakenAsAStar) {
+  std::mt19937 rng(32);
+  const double delta = 1e-3;
+  const Vec3 o(0.5, 0.5, 0.5);
+  // A fan that is a star, and the same with two rim vertices out of order (a fold).
+  {
+    const FoamMesh m = random_star(rng, o, 8, 0.0, false);
+    const std::vector<Vec3> d(static_cast<std::size_t>(m.vertex_slots()), Vec3::Zero());
+    EXPECT_TRUE(detail::star_clears(m.vertex_faces(VertexId(0)), m.triangles(), 0, m.positions(), d, delta));
+    const FoamMesh folded = random_star(rng, o, 8, 0.0, true);
+    EXPECT_FALSE(detail::star_clears(folded.vertex_faces(VertexId(0)), folded.triangles(), 0, folded.positions(), d, delta));
+  }
+  // Two flat fans through one vertex, one above the other's plane (an hourglass), and a fan
+  // left open (a vertex on a film's border).
+  {
+    FoamMesh m;
+    const Index a = m.add_vertex(o).idx;
+    for (int sheet = 0; sheet < 2; ++sheet) {
+      const Index first = m.vertex_slots();
+      for (int i = 0; i < 6; ++i) {
+        const double t = 2 * std::numbers::pi * i / 6;
+        m.add_vertex(o + Vec3(std::cos(t), std::sin(t), sheet == 0 ? 0.3 : -0.3));
+      }
+      for (int i = 0; i < 6; ++i) m.add_face({a, first + i, first + (i + 1) % 6}, {1, 0});
+    }
+    const std::vector<Vec3> d(static_cast<std::size_t>(m.vertex_slots()), Vec3::Zero());
+    EXPECT_FALSE(detail::star_clears(m.vertex_faces(VertexId(a)), m.triangles(), a, m.positions(), d, delta));
+    FoamMesh open;
+    const Index c = open.add_vertex(o).idx;
+    for (int i = 0; i < 6; ++i) {
+      const double t = 1.5 * std::numbers::pi * i / 5;
+      open.add_vertex(o + Vec3(std::cos(t), std::sin(t), 0));
+    }
+    for (int i = 0; i < 5; ++i) open.add_face({c, c + 1 + i, c + 2 + i}, {1, 0});
+    EXPECT_FALSE(detail::star_clears(open.vertex_faces(VertexId(c)), open.triangles(), c, open.positions(), d, delta));
+  }
 }
