@@ -29,12 +29,14 @@
 //   bounding sphere);
 // - sharing nothing: the bounding spheres, or the direction between the centroids.
 // Before any pair, each vertex whose faces form one closed fan that projects onto a plane as a
-// star (see star_clears()) gets one bound for all of its pairs sharing only it: seen along the
-// fan's mean normal, the faces are sectors around the vertex, and the far edge of one is at least
-// its distance r from the vertex times sin(min(gap, 90°)) from any sector it does not touch, the
-// gap being at least the narrowest sector. If that exceeds the largest relative motion in the
-// closed ring (twice the largest move relative to the vertex) plus δ, with room for rounding, none
-// of those pairs holds a primitive pair that could close, and they are skipped.
+// star (see star_clears()) gets one bound for all of its pairs of faces: seen along the fan's mean
+// normal, the faces are sectors around the vertex; every non-sharing primitive pair of two of them
+// has one side on the far edge of a face or on a side ray of the other's sector, so its distance
+// is at least that edge's distance r from the vertex times sin(min(gap, 90°)), the angle between
+// them being at least the narrowest sector. If that exceeds the largest relative motion in the
+// closed ring (twice the largest move relative to the vertex) plus δ, with room for rounding, no
+// pair of faces sharing only that vertex, or an edge through it, holds a primitive pair that could
+// close, and they are skipped.
 // Pairs that are not cleared fall back to cheap per-primitive bounds and then exact distances.
 // After a round of scaling only the triangle pairs around scaled vertices are examined again,
 // with those triangles' motion bounds recomputed (a shortened move can make a pair's relative
@@ -246,13 +248,11 @@ bool star_clears(std::span<const Index> faces, std::span<const Tri> tris, Index 
   if (k < 4 || k > kMaxFaces) return false;  // under four faces, no two share only a
   const Vec3 xa = x[static_cast<std::size_t>(a)];
   const Vec3 da = d[static_cast<std::size_t>(a)];
-  // The other two corners of each face, relative to a; the fan's normal (the faces' area
-  // vectors, each turned to agree with the first); the largest move in the ring relative to a's.
+  // The other two corners of each face, relative to a, and their cross product; the fan's normal
+  // (the faces' area vectors, each turned to agree with the first).
   std::array<Index, kMaxFaces> from{}, to{};
-  std::array<Vec3, kMaxFaces> p, q;
+  std::array<Vec3, kMaxFaces> p, q, m;
   Vec3 n = Vec3::Zero();
-  Vec3 first = Vec3::Zero();
-  double rho2 = 0;
   for (std::size_t i = 0; i < k; ++i) {
     const Tri& t = tris[static_cast<std::size_t>(faces[i])];
     const int c = t[0] == a ? 0 : (t[1] == a ? 1 : 2);
@@ -260,11 +260,8 @@ bool star_clears(std::span<const Index> faces, std::span<const Tri> tris, Index 
     to[i] = t[(c + 2) % 3];
     p[i] = x[static_cast<std::size_t>(from[i])] - xa;
     q[i] = x[static_cast<std::size_t>(to[i])] - xa;
-    const Vec3 m = p[i].cross(q[i]);
-    if (i == 0) first = m;
-    n += m.dot(first) < 0 ? Vec3(-m) : m;
-    rho2 = std::max({rho2, (d[static_cast<std::size_t>(from[i])] - da).squaredNorm(),
-                     (d[static_cast<std::size_t>(to[i])] - da).squaredNorm()});
+    m[i] = p[i].cross(q[i]);
+    n += m[i].dot(m[0]) < 0 ? Vec3(-m[i]) : m[i];
   }
   const double nn = n.norm();
   if (!(nn > 0)) return false;
@@ -286,7 +283,7 @@ bool star_clears(std::span<const Index> faces, std::span<const Tri> tris, Index 
   int crossings = 0;
   double scale = 0;
   for (std::size_t i = 0; i < k; ++i) {
-    double cr = n.dot(p[i].cross(q[i]));
+    double cr = n.dot(m[i]);
     if (cr < 0) {
       std::swap(p[i], q[i]);
       std::swap(from[i], to[i]);
@@ -317,8 +314,11 @@ bool star_clears(std::span<const Index> faces, std::span<const Tri> tris, Index 
     }
     if (ends != 1) return false;
   }
-  // Projection does not lengthen distances: every primitive pair of two faces sharing only a is
-  // at least sqrt(r2 s2) apart, and closes by at most 2 rho. The relative margins (and the
+  // The largest move in the ring relative to a's (every ring vertex starts one sector).
+  double rho2 = 0;
+  for (std::size_t i = 0; i < k; ++i) rho2 = std::max(rho2, (d[static_cast<std::size_t>(from[i])] - da).squaredNorm());
+  // Projection does not lengthen distances: every non-sharing primitive pair of two faces sharing
+  // only a, or an edge through a, is at least sqrt(r2 s2) apart, and closes by at most 2 rho. The relative margins (and the
   // absolute one, against the rounding of coordinates far from the origin) are far beyond the
   // rounding of this bound and of the pair tests' own distances and closing bounds.
   const double apart = std::sqrt(r2 * s2) * (1 - 1e-6) - 1e-12 * (std::sqrt(scale) + xa.cwiseAbs().maxCoeff());
@@ -344,12 +344,6 @@ class PairExaminer {
     const FaceData& dg = faces_[gi];
     const Tri& f = df.tri;
     const Tri& g = dg.tri;
-    // No corner of one triangle moves relative to a corner of the other by more than `closing`
-    // (through the means, or by the sum of absolute moves): no distance between them shrinks more.
-    const double closing =
-        std::min(static_cast<double>(df.spread) + dg.spread + (df.mean.vec() - dg.mean.vec()).norm(),
-                 static_cast<double>(df.largest) + dg.largest);
-    const double reach = closing + delta_;
     int shared = 0;
     int in_f[3] = {0, 0, 0};
     int in_g[3] = {0, 0, 0};
@@ -362,12 +356,23 @@ class PairExaminer {
       }
     }
     if (shared == 3) return;  // the same corners: no primitive pair shares nothing
+    // Pairs around a clear star (sharing its centre only, or an edge through it).
+    if (shared == 1 && star_clear_[static_cast<std::size_t>(f[in_f[0]])] != 0) return;
+    if (shared == 2 && (star_clear_[static_cast<std::size_t>(f[in_f[0]])] != 0 ||
+                        star_clear_[static_cast<std::size_t>(f[in_f[1]])] != 0)) {
+      return;
+    }
+    // No corner of one triangle moves relative to a corner of the other by more than `closing`
+    // (through the means, or by the sum of absolute moves): no distance between them shrinks more.
+    const double closing =
+        std::min(static_cast<double>(df.spread) + dg.spread + (df.mean.vec() - dg.mean.vec()).norm(),
+                 static_cast<double>(df.largest) + dg.largest);
+    const double reach = closing + delta_;
     if (shared == 0) {
       const Vec3 towards = dg.centre.vec() - df.centre.vec();
       if (towards.norm() - df.radius - dg.radius > reach) return;
       if (apart_along(towards, f, g, reach)) return;
     } else if (shared == 1) {
-      if (star_clear_[static_cast<std::size_t>(f[in_f[0]])] != 0) return;
       if (edge_clear(f[(in_f[0] + 1) % 3], f[(in_f[0] + 2) % 3], gi, reach) &&
           edge_clear(g[(in_g[0] + 1) % 3], g[(in_g[0] + 2) % 3], fi, reach)) {
         return;
@@ -514,7 +519,7 @@ class PairExaminer {
   std::span<const Vec3> x_;
   const std::vector<Vec3>& disp_;
   const std::vector<FaceData>& faces_;
-  const std::vector<std::uint8_t>& star_clear_;  ///< per vertex: its pairs sharing only it are clear
+  const std::vector<std::uint8_t>& star_clear_;  ///< per vertex: its pairs of faces are clear
   double delta_;
 };
 

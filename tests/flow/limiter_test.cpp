@@ -576,8 +576,8 @@ FoamMesh random_star(std::mt19937& rng, const Vec3& o, int k, double bend, bool 
   return m;
 }
 
-/// Pairs of faces around vertex a sharing only it, in which some point-triangle or edge-edge pair
-/// sharing no vertex could come within delta: the largest difference of its corners'
+/// Pairs of faces around vertex a sharing only it or an edge through it, in which some
+/// point-triangle or edge-edge pair sharing no vertex could come within delta: the largest difference of its corners'
 /// displacements reaches its gap less delta (the limiter's own closing bound, never larger).
 int closable_pairs(const FoamMesh& m, Index a, const std::vector<Vec3>& d, double delta) {
   const auto faces = m.vertex_faces(VertexId(a));
@@ -598,7 +598,7 @@ int closable_pairs(const FoamMesh& m, Index a, const std::vector<Vec3>& d, doubl
       const Tri& g = m.tri(FaceId(faces[j]));
       int shared = 0;
       for (const Index u : f) shared += std::count(g.begin(), g.end(), u) > 0 ? 1 : 0;
-      if (shared != 1) continue;
+      if (shared != 1 && shared != 2) continue;
       bool any = false;
       for (int side = 0; side < 2; ++side) {
         const Tri& s = side == 0 ? f : g;
@@ -626,8 +626,8 @@ int closable_pairs(const FoamMesh& m, Index a, const std::vector<Vec3>& d, doubl
 TEST(LimiterStar, ClearStarsHoldNoPairThatCouldClose) {
   // Fans of 4 to 14 faces, flat to strongly curved, near the origin and far from it, their
   // vertices moved by anything from a ten-thousandth of their size to all of it. Wherever the
-  // star test answers that every pair sharing only the centre is clear, each such pair is checked
-  // primitive by primitive; the test must also clear most fans moved by little and refuse every
+  // star test answers that every pair sharing only the centre or an edge through it is clear,
+  // each such pair is checked primitive by primitive; the test must also clear most fans moved by little and refuse every
   // fan in which some pair could close.
   std::mt19937 rng(31);
   std::uniform_real_distribution<double> unit(0.0, 1.0);
