@@ -14,6 +14,7 @@ namespace plateau {
 
 class FoamMesh;
 class FaceGrid;
+struct EdgeList;
 
 struct MergeSettings {
   /// A merge starts where a vertex is closer than this to a facing sheet (absolute; 0.1 L).
@@ -68,9 +69,10 @@ struct PinchReport {
 /// vertex (the faces of a side with one waist vertex fan around it; its faces on a waist edge
 /// vanish); each tip starts at the centre of its side's ring of waist neighbours with their mean
 /// velocity. Deterministic (vertex
-/// order); refusals are logged.
+/// order); refusals are logged. `edges`, if given, must be the edge list of the mesh as it is
+/// (build_edges()): the search then takes the vertices' neighbours from it.
 PinchReport pinch_necks(FoamMesh& mesh, const PinchSettings& s, const RewriteRules& rules, FaceGrid* grid,
-                        std::vector<std::string>* log);
+                        std::vector<std::string>* log, const EdgeList* edges = nullptr);
 
 /// Removes every connected piece of film (faces joined through edges) that is smaller than
 /// `max_area`, touches no constrained vertex and separates only open regions: such a piece (left

@@ -17,6 +17,7 @@
 #include <sstream>
 
 #include "mesh/thread_stamps.hpp"
+#include "plateau/edges.hpp"
 #include "plateau/geometry.hpp"
 #include "plateau/mesh.hpp"
 #include "tracker/contact_ops.hpp"
@@ -172,13 +173,37 @@ std::string cut_loop(FoamMesh& mesh, const Loop& loop, const PinchSettings& s,
   return apply_rewrite(mesh, r, relaxed, grid);
 }
 
-/// Every vertex's neighbours (ascending, as FoamMesh::vertex_neighbors gives them), in one table,
-/// built in parallel the way build_edges() is: counted (distinct neighbours by stamps), then
-/// written where the counts put them and sorted in place.
+/// Every vertex's neighbours (ascending, as FoamMesh::vertex_neighbors gives them), in one table:
+/// from the edge list of the current mesh when there is one, else built in parallel the way
+/// build_edges() is (counted, distinct neighbours by stamps, then written where the counts put
+/// them and sorted in place).
 struct NeighborTable {
   std::vector<std::size_t> start;
   std::vector<Index> list;
-  explicit NeighborTable(const FoamMesh& mesh) { rebuild(mesh); }
+  NeighborTable(const FoamMesh& mesh, const EdgeList* edges) {
+    if (edges != nullptr) {
+      from_edges(mesh, *edges);
+    } else {
+      rebuild(mesh);
+    }
+  }
+  /// From the sorted edge list: each edge (v0, v1) is written to both ends, in list order, which
+  /// puts every run in ascending order (a vertex's lower neighbours come from edges before its
+  /// own, in order of their first end; its higher ones from its own edges, in order).
+  void from_edges(const FoamMesh& mesh, const EdgeList& edges) {
+    start.assign(static_cast<std::size_t>(mesh.vertex_slots()) + 1, 0);
+    for (const auto& [a, b] : edges.ends) {
+      ++start[static_cast<std::size_t>(a) + 1];
+      ++start[static_cast<std::size_t>(b) + 1];
+    }
+    for (std::size_t k = 1; k < start.size(); ++k) start[k] += start[k - 1];
+    list.resize(start.back());
+    std::vector<std::size_t> next(start.begin(), start.end() - 1);
+    for (const auto& [a, b] : edges.ends) {
+      list[next[static_cast<std::size_t>(a)]++] = b;
+      list[next[static_cast<std::size_t>(b)]++] = a;
+    }
+  }
   void rebuild(const FoamMesh& mesh) {
     const Index nv = mesh.vertex_slots();
     using Range = tbb::blocked_range<Index>;
@@ -328,10 +353,11 @@ Waists all_waists(const FoamMesh& mesh, const NeighborTable& neighbors, const st
 }  // namespace
 
 PinchReport pinch_necks(FoamMesh& mesh, const PinchSettings& s, const RewriteRules& rules, FaceGrid* grid,
-                        std::vector<std::string>* log) {
+                        std::vector<std::string>* log, const EdgeList* edges) {
   PinchReport rep;
-  // The neighbour lists and film pairs of the current mesh: built once, and again after each cut.
-  NeighborTable neighbors(mesh);
+  // The neighbour lists and film pairs of the current mesh: built once (from its edge list if
+  // given), and again after each cut.
+  NeighborTable neighbors(mesh, edges);
   std::vector<FaceLabels> sheet = film_pairs(mesh);
   // Until the first cut, every vertex's waists are those the parallel search found on the
   // unchanged mesh; after it, they are searched vertex by vertex on the mesh as it then is.

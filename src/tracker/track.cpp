@@ -333,7 +333,10 @@ TrackerReport track(FoamMesh& mesh, const TrackerSettings& s) {
   if (s.topology_changes) {
     PinchSettings ps;
     ps.cut_length = s.pinch_length;
-    const PinchReport pr = pinch_necks(mesh, ps, rules, &grid, &rep.events);
+    // The edge list, built here if stale, serves the search and then (if nothing changes) the T1
+    // edge pops.
+    refresh_edges();
+    const PinchReport pr = pinch_necks(mesh, ps, rules, &grid, &rep.events, &edges);
     const int cut = pr.pinches;
     rep.pinches += cut;
     rep.refused += pr.refused;
