@@ -52,7 +52,7 @@
 #include <cmath>
 #include <limits>
 
-#include "flow/limiter_star.hpp"
+#include "flow/limiter_detail.hpp"
 #include "geometry/spatial_grid.hpp"
 #include "plateau/flow.hpp"
 #include "plateau/intersect.hpp"
@@ -155,14 +155,17 @@ Bounds closing_bounds(const Primitive& p, const std::vector<Vec3>& d) {
   return {rel, mine + theirs};
 }
 
+using detail::float_down;
+using detail::float_up;
+
 /// A double rounded to a float no smaller (up) or no larger (down).
 float rounded_up(double x) {
   const float f = static_cast<float>(x);
-  return static_cast<double>(f) < x ? std::nextafter(f, std::numeric_limits<float>::infinity()) : f;
+  return static_cast<double>(f) < x ? float_up(f) : f;
 }
 float rounded_down(double x) {
   const float f = static_cast<float>(x);
-  return static_cast<double>(f) > x ? std::nextafter(f, -std::numeric_limits<float>::infinity()) : f;
+  return static_cast<double>(f) > x ? float_down(f) : f;
 }
 
 /// Three floats, read as a Vec3.
@@ -226,9 +229,7 @@ void set_face_motion(FaceData& fd, const std::vector<Vec3>& d) {
 
 /// Twice the area rounded down, and a bound above it.
 double area_below(const FaceData& fd) { return fd.twice_area; }
-double area_above(const FaceData& fd) {
-  return std::nextafter(fd.twice_area, std::numeric_limits<float>::infinity());
-}
+double area_above(const FaceData& fd) { return float_up(fd.twice_area); }
 
 /// A lower bound on the distance of point p from the plane of triangle fd (with its corner r on
 /// it), allowing for the stored normal's error.

@@ -5,11 +5,13 @@
 #include <tbb/global_control.h>
 
 #include <algorithm>
+#include <bit>
+#include <cstdint>
 #include <cmath>
 #include <numbers>
 #include <random>
 
-#include "flow/limiter_star.hpp"
+#include "flow/limiter_detail.hpp"
 #include "plateau/flow.hpp"
 #include "plateau/generators.hpp"
 #include "plateau/geometry.hpp"
@@ -699,4 +701,25 @@ TEST(LimiterStar, OnlyOneClosedFanAroundTheVertexIsTakenAsAStar) {
     for (int i = 0; i < 5; ++i) open.add_face({c, c + 1 + i, c + 2 + i}, {1, 0});
     EXPECT_FALSE(detail::star_clears(open.vertex_faces(VertexId(c)), open.triangles(), c, open.positions(), d, delta));
   }
+}
+
+TEST(LimiterBounds, FloatStepsAreThoseOfNextafter) {
+  // The limiter's float bounds step to the next float through its bits: the same floats as
+  // std::nextafter, for the special values and a million random bit patterns.
+  const auto same = [](float a, float b) {
+    return std::bit_cast<std::uint32_t>(a) == std::bit_cast<std::uint32_t>(b) || (std::isnan(a) && std::isnan(b));
+  };
+  constexpr float kInf = std::numeric_limits<float>::infinity();
+  std::vector<float> values = {0.0f, -0.0f, kInf, -kInf, std::numeric_limits<float>::quiet_NaN(),
+                               std::numeric_limits<float>::denorm_min(), -std::numeric_limits<float>::denorm_min(),
+                               std::numeric_limits<float>::min(), -std::numeric_limits<float>::min(),
+                               std::numeric_limits<float>::max(), -std::numeric_limits<float>::max(), 1.0f, -1.0f};
+  std::mt19937 rng(33);
+  for (int i = 0; i < 1000000; ++i) values.push_back(std::bit_cast<float>(static_cast<std::uint32_t>(rng())));
+  int wrong = 0;
+  for (const float f : values) {
+    wrong += same(detail::float_up(f), std::nextafter(f, kInf)) ? 0 : 1;
+    wrong += same(detail::float_down(f), std::nextafter(f, -kInf)) ? 0 : 1;
+  }
+  EXPECT_EQ(wrong, 0);
 }
