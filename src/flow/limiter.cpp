@@ -267,7 +267,7 @@ bool star_clears(std::span<const Index> faces, std::span<const Tri> tris, Index 
   const double nn = n.norm();
   if (!(nn > 0)) return false;
   n /= nn;
-  // A direction across n, for the side of the first axis a point is on.
+  // A direction across n, for the side of a line through a that a point is on.
   int axis = 0;
   for (int j = 1; j < 3; ++j) {
     if (std::abs(n[j]) < std::abs(n[axis])) axis = j;
@@ -277,8 +277,9 @@ bool star_clears(std::span<const Index> faces, std::span<const Tri> tris, Index 
   // cross product of two points is the triple product with n, their dot product and lengths those
   // of the parts across n), by less than a half-turn and by a sine of at least 1e-4 (so that its
   // sense is certain). Gathered: the smallest distance of a far edge's line from the vertex, the
-  // smallest sine (1 past a right angle), and how often the sectors cross the far side of the
-  // line through a along `across` x n.
+  // smallest sine (1 past a right angle), and how many sectors pass from the negative to the
+  // non-negative side of `across` (once per turn of the chain around a, on one half of the line
+  // through a across which `across` points).
   double r2 = std::numeric_limits<double>::infinity();
   double s2 = 1;
   int crossings = 0;
@@ -319,9 +320,10 @@ bool star_clears(std::span<const Index> faces, std::span<const Tri> tris, Index 
   double rho2 = 0;
   for (std::size_t i = 0; i < k; ++i) rho2 = std::max(rho2, (d[static_cast<std::size_t>(from[i])] - da).squaredNorm());
   // Projection does not lengthen distances: every non-sharing primitive pair of two faces sharing
-  // only a, or an edge through a, is at least sqrt(r2 s2) apart, and closes by at most 2 rho. The relative margins (and the
-  // absolute one, against the rounding of coordinates far from the origin) are far beyond the
-  // rounding of this bound and of the pair tests' own distances and closing bounds.
+  // only a, or an edge through a, is at least sqrt(r2 s2) apart, and closes by at most 2 rho. The
+  // relative margins (and the absolute one, against the rounding of coordinates far from the
+  // origin) are far beyond the rounding of this bound and of the pair tests' own distances and
+  // closing bounds.
   const double apart = std::sqrt(r2 * s2) * (1 - 1e-6) - 1e-12 * (std::sqrt(scale) + xa.cwiseAbs().maxCoeff());
   return apart > 2 * std::sqrt(rho2) * (1 + 1e-6) + delta;
 }
@@ -600,7 +602,8 @@ LimiterReport limit_displacements(FoamMesh& mesh, std::span<const Vec3> before, 
   // only shortens moves, so the boxes stay valid for every round.
   spatial::CornerGrid& grid = ws.grid;
   grid.rebuild(boxes, live);
-  // Vertices whose pairs of faces sharing only them are all clear (see star_clears()).
+  // Vertices whose pairs of faces sharing only them, or an edge through them, are all clear (see
+  // star_clears()).
   std::vector<std::uint8_t>& star_clear = ws.star_clear;
   star_clear.resize(nv);
   tbb::parallel_for(tbb::blocked_range<Index>(0, nv, kParallelGrain), [&](const tbb::blocked_range<Index>& r) {
