@@ -249,16 +249,29 @@ bool star_clears(std::span<const Index> faces, std::span<const Tri> tris, Index 
   if (k < 4 || k > kMaxFaces) return false;  // under four faces, no two share only a
   const Vec3 xa = x[static_cast<std::size_t>(a)];
   const Vec3 da = d[static_cast<std::size_t>(a)];
-  // The other two corners of each face, relative to a, and their cross product; the fan's normal
-  // (the faces' area vectors, each turned to agree with the first).
+  // The other two corners of each face. In one closed fan each is a corner of exactly two of the
+  // faces: that is asked first, before any geometry (it turns down the junctions' vertices).
   std::array<Index, kMaxFaces> from{}, to{};
-  std::array<Vec3, kMaxFaces> p, q, m;
-  Vec3 n = Vec3::Zero();
   for (std::size_t i = 0; i < k; ++i) {
     const Tri& t = tris[static_cast<std::size_t>(faces[i])];
     const int c = t[0] == a ? 0 : (t[1] == a ? 1 : 2);
     from[i] = t[(c + 1) % 3];
     to[i] = t[(c + 2) % 3];
+  }
+  for (std::size_t i = 0; i < k; ++i) {
+    int seen_from = 0;
+    int seen_to = 0;
+    for (std::size_t j = 0; j < k; ++j) {
+      seen_from += (from[j] == from[i] ? 1 : 0) + (to[j] == from[i] ? 1 : 0);
+      seen_to += (from[j] == to[i] ? 1 : 0) + (to[j] == to[i] ? 1 : 0);
+    }
+    if (seen_from != 2 || seen_to != 2) return false;
+  }
+  // Relative to a, and their cross product; the fan's normal (the faces' area vectors, each
+  // turned to agree with the first).
+  std::array<Vec3, kMaxFaces> p, q, m;
+  Vec3 n = Vec3::Zero();
+  for (std::size_t i = 0; i < k; ++i) {
     p[i] = x[static_cast<std::size_t>(from[i])] - xa;
     q[i] = x[static_cast<std::size_t>(to[i])] - xa;
     m[i] = p[i].cross(q[i]);
@@ -305,16 +318,13 @@ bool star_clears(std::span<const Index> faces, std::span<const Tri> tris, Index 
     scale = std::max({scale, p[i].squaredNorm(), q[i].squaredNorm()});
   }
   if (crossings != 1) return false;
-  // One closed chain: the starts distinct, and each the end of exactly one sector (so the ends
-  // are the same vertices); with every sector turning the same way and the chain winding once
-  // around the vertex, the sectors meet only along their shared sides.
+  // One closed chain: with every corner in two faces, distinct starts make each the end of exactly
+  // one sector; with every sector turning the same way and the chain winding once around the
+  // vertex, the sectors meet only along their shared sides.
   for (std::size_t i = 0; i < k; ++i) {
-    int ends = 0;
-    for (std::size_t j = 0; j < k; ++j) {
-      if (j != i && from[j] == from[i]) return false;
-      ends += to[j] == from[i] ? 1 : 0;
+    for (std::size_t j = i + 1; j < k; ++j) {
+      if (from[j] == from[i]) return false;
     }
-    if (ends != 1) return false;
   }
   // The largest move in the ring relative to a's (every ring vertex starts one sector).
   double rho2 = 0;

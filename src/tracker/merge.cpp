@@ -203,54 +203,16 @@ Contact nearest_contact(const FoamMesh& mesh, Index v, double radius, const Merg
   return best;
 }
 
-/// A face's bounding box, as contact_with() works it out first (the same minima, maxima and
-/// comparisons).
-struct FaceBox {
-  Vec3 lo, hi;
-  [[nodiscard]] bool apart(const Vec3& p, double r) const {
-    for (int k = 0; k < 3; ++k) {
-      if (lo[k] > p[k] + r || hi[k] < p[k] - r) return true;
-    }
-    return false;
-  }
-};
-
-/// The boxes of every face slot (dead faces' too: they are never asked for), side by side.
-std::vector<FaceBox> face_boxes(const FoamMesh& mesh) {
-  std::vector<FaceBox> boxes(static_cast<std::size_t>(mesh.face_slots()));
-  const auto tris = mesh.triangles();
-  const auto pos = mesh.positions();
-  tbb::parallel_for(tbb::blocked_range<Index>(0, mesh.face_slots(), kParallelGrain), [&](const tbb::blocked_range<Index>& r) {
-    for (Index f = r.begin(); f < r.end(); ++f) {
-      const Tri& t = tris[static_cast<std::size_t>(f)];
-      FaceBox& b = boxes[static_cast<std::size_t>(f)];
-      for (int k = 0; k < 3; ++k) {
-        const double x0 = pos[static_cast<std::size_t>(t[0])][k];
-        const double x1 = pos[static_cast<std::size_t>(t[1])][k];
-        const double x2 = pos[static_cast<std::size_t>(t[2])][k];
-        b.lo[k] = std::min({x0, x1, x2});
-        b.hi[k] = std::max({x0, x1, x2});
-      }
-    }
-  });
-  return boxes;
-}
-
 /// True if film vertex v has a contact closer than `radius` (nearest_contact would find one).
-/// Faces whose box is apart from v's are passed over before their corners are read: the first
-/// test of contact_with() would turn them down.
-bool has_contact(const FoamMesh& mesh, Index v, double radius, const MergeSettings& s, const FaceGrid& grid,
-                 const std::vector<FaceBox>& boxes) {
+bool has_contact(const FoamMesh& mesh, Index v, double radius, const MergeSettings& s, const FaceGrid& grid) {
   const auto regs = sheet_regions(mesh, v);
   if (!regs) return false;
   const Vec3& p = mesh.position(VertexId(v));
   const Vec3 r = Vec3::Constant(radius);
   std::optional<std::set<Index>> near;
   const double inf = std::numeric_limits<double>::infinity();
-  return grid.any_of(mesh, p - r, p + r, [&](Index f) {
-    return !boxes[static_cast<std::size_t>(f)].apart(p, radius) &&
-           contact_with(mesh, v, *regs, f, radius, inf, s, near).face >= 0;
-  });
+  return grid.any_of(mesh, p - r, p + r,
+                     [&](Index f) { return contact_with(mesh, v, *regs, f, radius, inf, s, near).face >= 0; });
 }
 
 /// The face's winding in the orientation whose front is `front` (reversed if needed).
@@ -339,11 +301,10 @@ MergeReport merge_sheets(FoamMesh& mesh, const MergeSettings& s, const RewriteRu
     // A merge starts only where some vertex is within the merge distance: that is looked for
     // first, in parallel and with the smaller search radius (most steps have no contact at all).
     std::atomic<bool> triggered = false;
-    const std::vector<FaceBox> boxes = face_boxes(mesh);
     tbb::parallel_for(tbb::blocked_range<Index>(0, mesh.vertex_slots(), kParallelGrain), [&](const tbb::blocked_range<Index>& r) {
       for (Index v = r.begin(); v < r.end() && !triggered.load(std::memory_order_relaxed); ++v) {
         if (!mesh.alive(VertexId(v)) || hops[v] < s.feature_rings) continue;
-        if (has_contact(mesh, v, s.merge_distance, s, *grid, boxes)) triggered = true;
+        if (has_contact(mesh, v, s.merge_distance, s, *grid)) triggered = true;
       }
     });
     if (!triggered) break;
