@@ -316,6 +316,13 @@ std::string flip_edge(FoamMesh& mesh, Index a, Index b, const RewriteRules& rule
 }
 
 std::string smooth_vertex(FoamMesh& mesh, Index v, double weight, const RewriteRules& rules, FaceGrid* grid) {
+  Rewrite r;
+  const std::string why = smoothing_move(mesh, v, weight, r);
+  if (!why.empty()) return why;
+  return apply_rewrite(mesh, r, rules, grid);
+}
+
+std::string smoothing_move(const FoamMesh& mesh, Index v, double weight, Rewrite& out) {
   const VertexRank rank = vertex_rank(mesh, v);
   const Vec3& x = mesh.position(VertexId(v));
   Vec3 d = Vec3::Zero();
@@ -343,9 +350,9 @@ std::string smooth_vertex(FoamMesh& mesh, Index v, double weight, const RewriteR
     return "held in place";
   }
   if (!(d.squaredNorm() > 0)) return "already in place";
-  Rewrite r;
-  r.moves.push_back({v, x + d});
-  return apply_rewrite(mesh, r, rules, grid);
+  out = Rewrite{};
+  out.moves.push_back({v, x + d});
+  return {};
 }
 
 std::string relocate_vertex(FoamMesh& mesh, Index v, const RewriteRules& rules, FaceGrid* grid) {

@@ -62,6 +62,9 @@ std::string flip_edge(FoamMesh& mesh, Index a, Index b, const RewriteRules& rule
 /// vertices: in the tangent plane; Plateau-border vertices: along the border). Quad and constrained
 /// vertices stay.
 std::string smooth_vertex(FoamMesh& mesh, Index v, double weight, const RewriteRules& rules, FaceGrid* grid);
+/// The move smooth_vertex() makes, without checking or making it: `out` becomes the rewrite that
+/// moves v ("" then), or the reason there is none is returned (reads the mesh only).
+std::string smoothing_move(const FoamMesh& mesh, Index v, double weight, Rewrite& out);
 
 /// Moves free vertex v all the way to its neighbours' centroid, tangentially (a film vertex in the
 /// film's tangent plane, a border vertex along its border), for an edge too short to keep that

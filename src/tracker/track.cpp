@@ -11,6 +11,7 @@
 #include <numbers>
 #include <sstream>
 #include <string_view>
+#include <unordered_map>
 
 #include "plateau/edges.hpp"
 #include "plateau/geometry.hpp"
@@ -189,6 +190,122 @@ std::vector<double> sizing_field(const FoamMesh& mesh, const TrackerSettings& s)
   }
   for (Index v = 0; v < nv; ++v) size[v] = std::min(L, L * s.junction_edge_ratio + s.grading * dist[v]);
   return size;
+}
+
+/// Box of the faces at v with v at `to` as well as where it is: all that moving v there changes.
+std::pair<Vec3, Vec3> move_footprint(const FoamMesh& mesh, Index v, const Vec3& to) {
+  Vec3 lo = to.cwiseMin(mesh.position(VertexId(v)));
+  Vec3 hi = to.cwiseMax(mesh.position(VertexId(v)));
+  for (Index f : mesh.vertex_faces(VertexId(v))) {
+    for (Index w : mesh.tri(FaceId(f))) {
+      lo = lo.cwiseMin(mesh.position(VertexId(w)));
+      hi = hi.cwiseMax(mesh.position(VertexId(w)));
+    }
+  }
+  return {lo, hi};
+}
+
+/// The smoothing pass over the vertices flagged `poor` (free vertices with a triangle angle below
+/// `below`), made as if one vertex after another in index order: each vertex with a poor angle
+/// (asked again if an earlier move has changed its faces) moves half-way to its neighbours'
+/// centroid if the move passes check_rewrite(); a vertex next to one that moved is asked as well.
+/// What a move reads and changes lies, but for faces of other sheets that come close, within two
+/// rings of its vertex, so two vertices more than two rings apart give the same result in either
+/// order. The vertices that may move are therefore given levels in index order, each one above
+/// the levels of the earlier ones within two rings; a level's moves and their checks are worked
+/// out in parallel on the mesh as the level starts, then made in index order. A move whose
+/// footprint (move_footprint) meets that of a move already made on its level is worked out and
+/// checked again first, on the mesh as it is then (this is what keeps close sheets apart); the
+/// result is the one-by-one result but for such moves. The levels, and so the result, do not
+/// depend on the number of threads.
+template <class RulesAt>
+void smooth_poor_vertices(FoamMesh& mesh, const std::vector<std::uint8_t>& poor, const TrackerSettings& s,
+                          double below, double tan_below, FaceGrid& grid, TrackerReport& rep, const RulesAt& rules_at) {
+  const Index nv = static_cast<Index>(poor.size());
+  const auto free_vertex = [&mesh](Index v) { return mesh.alive(VertexId(v)) && !mesh.constrained(VertexId(v)); };
+  // Levels: reach[w] is the highest level of a vertex so far whose ring holds w, so a vertex's
+  // level is one above the highest reach over its own ring (every earlier vertex within two rings).
+  struct Turn {
+    std::int32_t level;
+    Index v;
+  };
+  std::vector<Turn> turns;
+  std::vector<std::int32_t> reach(static_cast<std::size_t>(nv), 0);
+  for (Index v = 0; v < nv; ++v) {
+    if (!free_vertex(v)) continue;
+    std::int32_t level = reach[static_cast<std::size_t>(v)];
+    for (Index f : mesh.vertex_faces(VertexId(v))) {
+      for (Index w : mesh.tri(FaceId(f))) level = std::max(level, reach[static_cast<std::size_t>(w)]);
+    }
+    ++level;
+    reach[static_cast<std::size_t>(v)] = level;
+    for (Index f : mesh.vertex_faces(VertexId(v))) {
+      for (Index w : mesh.tri(FaceId(f))) reach[static_cast<std::size_t>(w)] = level;
+    }
+    turns.push_back({level, v});
+  }
+  std::stable_sort(turns.begin(), turns.end(), [](const Turn& a, const Turn& b) { return a.level < b.level; });
+  struct Plan {
+    bool asked = false;    // still has a poor angle (or its faces are as the pass found them)
+    bool movable = false;  // asked, and smoothing_move() found a move
+    bool passes = false;   // movable, and the move passes check_rewrite()
+    Rewrite move;
+    std::pair<Vec3, Vec3> footprint{Vec3::Zero(), Vec3::Zero()};
+  };
+  std::vector<std::uint8_t> changed(static_cast<std::size_t>(nv), 0);
+  const auto still_poor = [&](Index v) {
+    return changed[static_cast<std::size_t>(v)] ? has_angle_below(mesh, v, below, tan_below) : poor[static_cast<std::size_t>(v)] != 0;
+  };
+  const auto plan = [&](Index v, Plan& p) {
+    p = Plan{};
+    p.asked = still_poor(v);
+    if (!p.asked) return;
+    p.movable = smoothing_move(mesh, v, s.smoothing_weight, p.move).empty();
+    p.footprint = move_footprint(mesh, v, p.movable ? p.move.moves[0].second : mesh.position(VertexId(v)));
+    p.passes = p.movable && check_rewrite(mesh, p.move, rules_at(v), &grid).empty();
+  };
+  const auto apart = [](const std::pair<Vec3, Vec3>& a, const std::pair<Vec3, Vec3>& b) {
+    return (a.second.array() < b.first.array()).any() || (b.second.array() < a.first.array()).any();
+  };
+  std::vector<Plan> plans;
+  std::vector<Index> asked;
+  std::vector<std::pair<Vec3, Vec3>> made;  // footprints of the level's moves so far
+  for (std::size_t first = 0; first < turns.size();) {
+    std::size_t last = first;
+    while (last < turns.size() && turns[last].level == turns[first].level) ++last;
+    // The level's vertices that are asked at all: a poor one, or one whose faces have changed.
+    asked.clear();
+    for (std::size_t k = first; k < last; ++k) {
+      const auto v = static_cast<std::size_t>(turns[k].v);
+      if (poor[v] || changed[v]) asked.push_back(turns[k].v);
+    }
+    first = last;
+    const std::size_t n = asked.size();
+    if (n == 0) continue;
+    plans.resize(std::max(plans.size(), n));
+    if (n == 1) {
+      plan(asked[0], plans[0]);
+    } else {
+      tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 1), [&](const tbb::blocked_range<std::size_t>& r) {
+        for (std::size_t k = r.begin(); k < r.end(); ++k) plan(asked[k], plans[k]);
+      });
+    }
+    made.clear();
+    for (std::size_t k = 0; k < n; ++k) {
+      const Index v = asked[k];
+      Plan& p = plans[k];
+      if (p.asked && std::any_of(made.begin(), made.end(), [&](const auto& m) { return !apart(m, p.footprint); })) {
+        plan(v, p);  // something it read may have changed: asked again on the mesh as it is
+      }
+      if (!p.passes) continue;
+      commit_rewrite(mesh, p.move, &grid);
+      ++rep.smoothed;
+      made.push_back(p.footprint);
+      for (const Index f : mesh.vertex_faces(VertexId(v))) {
+        for (const Index w : mesh.tri(FaceId(f))) changed[static_cast<std::size_t>(w)] = 1;
+      }
+    }
+  }
 }
 
 void count(std::string_view why, std::int64_t& done, TrackerReport& rep, const char* op) {
@@ -425,18 +542,14 @@ TrackerReport track(FoamMesh& mesh, const TrackerSettings& s) {
   }
   edges = EdgeList{};  // not needed past the flips
   if (s.smoothing) {
-    // Smooth only where the mesh needs it: vertices with a poorly shaped incident triangle.
+    // Smooth only where the mesh needs it: vertices with a poorly shaped incident triangle as the
+    // pass starts (each triangle tested once, in parallel).
     const double smooth_below = s.smoothing_angle_deg * std::numbers::pi / 180.0;
     const double tan_below = tan_if_acute(smooth_below);
-    // Which vertices have such a triangle is found for all of them in parallel, on the mesh as the
-    // pass starts (each triangle tested once). A smoothing move changes its vertex's position
-    // only, so an answer stands until a move changes a corner of that vertex's triangles; such a
-    // vertex is asked again in turn.
     const Index nv = mesh.vertex_slots();
     const Index nf = mesh.face_slots();
     std::vector<std::uint8_t> poor_face(static_cast<std::size_t>(nf), 0);
     std::vector<std::uint8_t> poor(static_cast<std::size_t>(nv), 0);
-    std::vector<std::uint8_t> changed(static_cast<std::size_t>(nv), 0);
     const auto free_vertex = [&mesh](Index v) { return mesh.alive(VertexId(v)) && !mesh.constrained(VertexId(v)); };
     tbb::parallel_for(tbb::blocked_range<Index>(0, nf, kParallelGrain), [&](const tbb::blocked_range<Index>& r) {
       for (Index f = r.begin(); f < r.end(); ++f) {
@@ -453,17 +566,8 @@ TrackerReport track(FoamMesh& mesh, const TrackerSettings& s) {
             std::numbers::pi < smooth_below;
       }
     });
-    for (Index v = 0; v < nv; ++v) {
-      if (!free_vertex(v)) continue;
-      const auto k = static_cast<std::size_t>(v);
-      if (!(changed[k] ? has_angle_below(mesh, v, smooth_below, tan_below) : poor[k] != 0)) continue;
-      if (smooth_vertex(mesh, v, s.smoothing_weight, local(size_at(size, v, v)), &grid).empty()) {
-        ++rep.smoothed;
-        for (const Index f : mesh.vertex_faces(VertexId(v))) {
-          for (const Index w : mesh.tri(FaceId(f))) changed[static_cast<std::size_t>(w)] = 1;
-        }
-      }
-    }
+    smooth_poor_vertices(mesh, poor, s, smooth_below, tan_below, grid, rep,
+                         [&](Index v) { return local(size_at(size, v, v)); });
   }
   mesh.compact();
   rep.ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();

@@ -1,6 +1,9 @@
 #include <gtest/gtest.h>
 
+#include <tbb/global_control.h>
+
 #include <algorithm>
+#include <cmath>
 #include <array>
 #include <cstdint>
 #include <numbers>
@@ -529,4 +532,103 @@ TEST(Rewrite, AngleVerdictsMatchTheArctangentsOfTheMovedFaces) {
   EXPECT_GT(below, 400);
   EXPECT_GT(above, 100);
   EXPECT_GT(fine, 100);
+}
+
+namespace {
+
+/// Triangles of the mesh whose smallest angle is below `deg` degrees.
+int triangles_with_angle_below(const FoamMesh& m, double deg) {
+  int n = 0;
+  for (FaceId f : m.faces()) {
+    const Tri& t = m.tri(f);
+    for (int k = 0; k < 3; ++k) {
+      const Vec3 u = m.position(VertexId(t[(k + 1) % 3])) - m.position(VertexId(t[k]));
+      const Vec3 w = m.position(VertexId(t[(k + 2) % 3])) - m.position(VertexId(t[k]));
+      if (std::atan2(u.cross(w).norm(), u.dot(w)) < deg * std::numbers::pi / 180) {
+        ++n;
+        break;
+      }
+    }
+  }
+  return n;
+}
+
+}  // namespace
+
+/// A double bubble with every film vertex pushed off its place along its film, so that many
+/// triangles get small angles.
+FoamMesh jittered_double_bubble() {
+  FoamMesh m = prepared(make_double_bubble(10, 1.0));
+  const double L = mean_edge_length(m);
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> u(-0.25 * L, 0.25 * L);
+  for (VertexId v : m.vertices()) {
+    const auto regs = vertex_regions(m, v);
+    if (m.constrained(v) || regs.size() != 2) continue;
+    const Vec3 n = sheet_normal(m, v, regs[0], regs[1]).normalized();
+    const Vec3 d(u(rng), u(rng), u(rng));
+    m.position(v) += d - d.dot(n) * n;
+  }
+  return m;
+}
+
+TEST(Track, SmoothingGivesTheOneByOneResultOnAnyThreadCount) {
+  const FoamMesh start = jittered_double_bubble();
+  ASSERT_NO_THROW(start.validate(kFull));
+  // Only the smoothing pass does anything.
+  TrackerSettings ts = resolve_tracker_settings({}, start);
+  ts.topology_changes = false;
+  ts.flips = false;
+  ts.max_edge_ratio = 1e9;
+  ts.split_angle_deg = 180;
+  ts.min_edge_ratio = 0;
+  // The pass as a plain loop: every free vertex in index order, smoothed if it has an angle below
+  // the limit (asked as the pass starts, or again once a move has changed its faces).
+  FoamMesh one_by_one = start;
+  std::int64_t moved = 0;
+  {
+    const double limit = ts.smoothing_angle_deg * std::numbers::pi / 180;
+    const auto poor_at = [&](const FoamMesh& m, Index v) {
+      for (Index f : m.vertex_faces(VertexId(v))) {
+        const Tri& t = m.tri(FaceId(f));
+        for (int k = 0; k < 3; ++k) {
+          const Vec3 a = m.position(VertexId(t[(k + 1) % 3])) - m.position(VertexId(t[k]));
+          const Vec3 b = m.position(VertexId(t[(k + 2) % 3])) - m.position(VertexId(t[k]));
+          if (std::atan2(a.cross(b).norm(), a.dot(b)) < limit) return true;
+        }
+      }
+      return false;
+    };
+    std::vector<std::uint8_t> poor, changed(static_cast<std::size_t>(one_by_one.vertex_slots()), 0);
+    for (Index v = 0; v < one_by_one.vertex_slots(); ++v) poor.push_back(poor_at(one_by_one, v));
+    FaceGrid grid(one_by_one, 2.0 * ts.edge_length);
+    RewriteRules rules = rewrite_rules(ts);
+    rules.min_area = ts.min_area_ratio * ts.edge_length * ts.edge_length;
+    for (Index v = 0; v < one_by_one.vertex_slots(); ++v) {
+      if (one_by_one.constrained(VertexId(v))) continue;
+      if (!(changed[static_cast<std::size_t>(v)] ? poor_at(one_by_one, v) : poor[static_cast<std::size_t>(v)] != 0)) continue;
+      if (!smooth_vertex(one_by_one, v, ts.smoothing_weight, rules, &grid).empty()) continue;
+      ++moved;
+      for (Index f : one_by_one.vertex_faces(VertexId(v))) {
+        for (Index w : one_by_one.tri(FaceId(f))) changed[static_cast<std::size_t>(w)] = 1;
+      }
+    }
+  }
+  EXPECT_GT(moved, 300);
+  for (const int threads : {1, 4}) {
+    const tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads);
+    FoamMesh m = start;
+    const TrackerReport r = track(m, ts);
+    ASSERT_NO_THROW(m.validate(kFull));
+    EXPECT_EQ(r.smoothed, moved) << threads << " threads";
+    EXPECT_EQ(r.splits + r.collapses + r.flips, 0);
+    ASSERT_EQ(m.vertex_slots(), one_by_one.vertex_slots());
+    for (Index v = 0; v < m.vertex_slots(); ++v) {
+      ASSERT_EQ(m.position(VertexId(v)), one_by_one.position(VertexId(v))) << "vertex " << v << ", " << threads << " threads";
+    }
+  }
+  // Half-way moves to the centroids: in one pass the poorly shaped triangles are at least a third
+  // fewer.
+  EXPECT_GT(triangles_with_angle_below(start, 35), 300);
+  EXPECT_LT(triangles_with_angle_below(one_by_one, 35), 2 * triangles_with_angle_below(start, 35) / 3);
 }
