@@ -223,6 +223,25 @@ void smooth_poor_vertices(FoamMesh& mesh, const std::vector<std::uint8_t>& poor,
                           double below, double tan_below, FaceGrid& grid, TrackerReport& rep, const RulesAt& rules_at) {
   const Index nv = static_cast<Index>(poor.size());
   const auto free_vertex = [&mesh](Index v) { return mesh.alive(VertexId(v)) && !mesh.constrained(VertexId(v)); };
+  std::vector<std::uint8_t> changed(static_cast<std::size_t>(nv), 0);
+  const auto still_poor = [&](Index v) {
+    return changed[static_cast<std::size_t>(v)] ? has_angle_below(mesh, v, below, tan_below) : poor[static_cast<std::size_t>(v)] != 0;
+  };
+  const auto note_move = [&](Index v) {
+    ++rep.smoothed;
+    for (const Index f : mesh.vertex_faces(VertexId(v))) {
+      for (const Index w : mesh.tri(FaceId(f))) changed[static_cast<std::size_t>(w)] = 1;
+    }
+  };
+  // With few vertices to smooth the levels cost more than they save: one after another, then.
+  constexpr std::ptrdiff_t kLevelsFrom = 256;
+  if (std::count(poor.begin(), poor.end(), std::uint8_t{1}) < kLevelsFrom) {
+    for (Index v = 0; v < nv; ++v) {
+      if (!free_vertex(v) || !still_poor(v)) continue;
+      if (smooth_vertex(mesh, v, s.smoothing_weight, rules_at(v), &grid).empty()) note_move(v);
+    }
+    return;
+  }
   // Levels: reach[w] is the highest level of a vertex so far whose ring holds w, so a vertex's
   // level is one above the highest reach over its own ring (every earlier vertex within two rings).
   struct Turn {
@@ -251,10 +270,6 @@ void smooth_poor_vertices(FoamMesh& mesh, const std::vector<std::uint8_t>& poor,
     bool passes = false;   // movable, and the move passes check_rewrite()
     Rewrite move;
     std::pair<Vec3, Vec3> footprint{Vec3::Zero(), Vec3::Zero()};
-  };
-  std::vector<std::uint8_t> changed(static_cast<std::size_t>(nv), 0);
-  const auto still_poor = [&](Index v) {
-    return changed[static_cast<std::size_t>(v)] ? has_angle_below(mesh, v, below, tan_below) : poor[static_cast<std::size_t>(v)] != 0;
   };
   const auto plan = [&](Index v, Plan& p) {
     p = Plan{};
@@ -299,11 +314,8 @@ void smooth_poor_vertices(FoamMesh& mesh, const std::vector<std::uint8_t>& poor,
       }
       if (!p.passes) continue;
       commit_rewrite(mesh, p.move, &grid);
-      ++rep.smoothed;
       made.push_back(p.footprint);
-      for (const Index f : mesh.vertex_faces(VertexId(v))) {
-        for (const Index w : mesh.tri(FaceId(f))) changed[static_cast<std::size_t>(w)] = 1;
-      }
+      note_move(v);
     }
   }
 }
