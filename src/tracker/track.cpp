@@ -233,9 +233,12 @@ void smooth_poor_vertices(FoamMesh& mesh, const std::vector<std::uint8_t>& poor,
       for (const Index w : mesh.tri(FaceId(f))) changed[static_cast<std::size_t>(w)] = 1;
     }
   };
-  // With few vertices to smooth the levels cost more than they save: one after another, then.
+  // With few vertices to smooth, or few for the size of the mesh, the levels (which every free
+  // vertex gets, at 12 bytes each while they are sorted) cost more than they save: one after
+  // another, then.
   constexpr std::ptrdiff_t kLevelsFrom = 256;
-  if (std::count(poor.begin(), poor.end(), std::uint8_t{1}) < kLevelsFrom) {
+  const std::ptrdiff_t to_smooth = std::count(poor.begin(), poor.end(), std::uint8_t{1});
+  if (to_smooth < kLevelsFrom || 16 * to_smooth < static_cast<std::ptrdiff_t>(nv)) {
     for (Index v = 0; v < nv; ++v) {
       if (!free_vertex(v) || !still_poor(v)) continue;
       if (smooth_vertex(mesh, v, s.smoothing_weight, rules_at(v), &grid).empty()) note_move(v);
@@ -263,7 +266,17 @@ void smooth_poor_vertices(FoamMesh& mesh, const std::vector<std::uint8_t>& poor,
     }
     turns.push_back({level, v});
   }
-  std::stable_sort(turns.begin(), turns.end(), [](const Turn& a, const Turn& b) { return a.level < b.level; });
+  reach = std::vector<std::int32_t>{};
+  // The vertices level by level, each level in index order (a counting sort of the turns, which
+  // are in index order): level l is order[start[l], start[l + 1]), the last one up to the end.
+  std::int32_t levels = 0;
+  for (const Turn& t : turns) levels = std::max(levels, t.level);
+  std::vector<std::size_t> start(static_cast<std::size_t>(levels) + 1, 0);
+  for (const Turn& t : turns) ++start[static_cast<std::size_t>(t.level)];
+  for (std::size_t l = 1; l < start.size(); ++l) start[l] += start[l - 1];
+  std::vector<Index> order(turns.size());
+  for (auto t = turns.rbegin(); t != turns.rend(); ++t) order[--start[static_cast<std::size_t>(t->level)]] = t->v;
+  turns = std::vector<Turn>{};
   struct Plan {
     bool asked = false;    // still has a poor angle (or its faces are as the pass found them)
     bool movable = false;  // asked, and smoothing_move() found a move
@@ -285,16 +298,14 @@ void smooth_poor_vertices(FoamMesh& mesh, const std::vector<std::uint8_t>& poor,
   std::vector<Plan> plans;
   std::vector<Index> asked;
   std::vector<std::pair<Vec3, Vec3>> made;  // footprints of the level's moves so far
-  for (std::size_t first = 0; first < turns.size();) {
-    std::size_t last = first;
-    while (last < turns.size() && turns[last].level == turns[first].level) ++last;
+  for (std::int32_t level = 1; level <= levels; ++level) {
     // The level's vertices that are asked at all: a poor one, or one whose faces have changed.
     asked.clear();
-    for (std::size_t k = first; k < last; ++k) {
-      const auto v = static_cast<std::size_t>(turns[k].v);
-      if (poor[v] || changed[v]) asked.push_back(turns[k].v);
+    const std::size_t last = level < levels ? start[static_cast<std::size_t>(level) + 1] : order.size();
+    for (std::size_t k = start[static_cast<std::size_t>(level)]; k < last; ++k) {
+      const auto v = static_cast<std::size_t>(order[k]);
+      if (poor[v] || changed[v]) asked.push_back(order[k]);
     }
-    first = last;
     const std::size_t n = asked.size();
     if (n == 0) continue;
     plans.resize(std::max(plans.size(), n));

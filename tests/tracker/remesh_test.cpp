@@ -601,8 +601,10 @@ TEST(Track, SmoothingGivesTheOneByOneResultOnAnyThreadCount) {
     };
     std::vector<std::uint8_t> poor, changed(static_cast<std::size_t>(one_by_one.vertex_slots()), 0);
     for (Index v = 0; v < one_by_one.vertex_slots(); ++v) poor.push_back(poor_at(one_by_one, v));
-    // Enough for the pass to go by levels (from 256 vertices to smooth).
-    EXPECT_GE(std::count(poor.begin(), poor.end(), 1), 400);
+    // Enough for the pass to go by levels (from 256 vertices to smooth and a sixteenth of all).
+    const auto to_smooth = std::count(poor.begin(), poor.end(), 1);
+    EXPECT_GE(to_smooth, 400);
+    EXPECT_GE(16 * to_smooth, one_by_one.vertex_slots());
     FaceGrid grid(one_by_one, 2.0 * ts.edge_length);
     RewriteRules rules = rewrite_rules(ts);
     rules.min_area = ts.min_area_ratio * ts.edge_length * ts.edge_length;
