@@ -11,7 +11,6 @@
 #include <numbers>
 #include <sstream>
 #include <string_view>
-#include <unordered_map>
 
 #include "plateau/edges.hpp"
 #include "plateau/geometry.hpp"
