@@ -12,6 +12,7 @@
 #include <sstream>
 #include <string_view>
 
+#include "geometry/spatial_grid.hpp"
 #include "plateau/edges.hpp"
 #include "plateau/geometry.hpp"
 #include "plateau/mesh.hpp"
@@ -191,17 +192,19 @@ std::vector<double> sizing_field(const FoamMesh& mesh, const TrackerSettings& s)
   return size;
 }
 
+/// A live vertex that is not constrained (the tracker may move it).
+bool free_vertex(const FoamMesh& mesh, Index v) { return mesh.alive(VertexId(v)) && !mesh.constrained(VertexId(v)); }
+
 /// Box of the faces at v with v at `to` as well as where it is: all that moving v there changes.
-std::pair<Vec3, Vec3> move_footprint(const FoamMesh& mesh, Index v, const Vec3& to) {
-  Vec3 lo = to.cwiseMin(mesh.position(VertexId(v)));
-  Vec3 hi = to.cwiseMax(mesh.position(VertexId(v)));
+spatial::Box move_footprint(const FoamMesh& mesh, Index v, const Vec3& to) {
+  spatial::Box b{to.cwiseMin(mesh.position(VertexId(v))), to.cwiseMax(mesh.position(VertexId(v)))};
   for (Index f : mesh.vertex_faces(VertexId(v))) {
     for (Index w : mesh.tri(FaceId(f))) {
-      lo = lo.cwiseMin(mesh.position(VertexId(w)));
-      hi = hi.cwiseMax(mesh.position(VertexId(w)));
+      b.lo = b.lo.cwiseMin(mesh.position(VertexId(w)));
+      b.hi = b.hi.cwiseMax(mesh.position(VertexId(w)));
     }
   }
-  return {lo, hi};
+  return b;
 }
 
 /// The smoothing pass over the vertices flagged `poor` (free vertices with a triangle angle below
@@ -221,7 +224,6 @@ template <class RulesAt>
 void smooth_poor_vertices(FoamMesh& mesh, const std::vector<std::uint8_t>& poor, const TrackerSettings& s,
                           double below, double tan_below, FaceGrid& grid, TrackerReport& rep, const RulesAt& rules_at) {
   const Index nv = static_cast<Index>(poor.size());
-  const auto free_vertex = [&mesh](Index v) { return mesh.alive(VertexId(v)) && !mesh.constrained(VertexId(v)); };
   std::vector<std::uint8_t> changed(static_cast<std::size_t>(nv), 0);
   const auto still_poor = [&](Index v) {
     return changed[static_cast<std::size_t>(v)] ? has_angle_below(mesh, v, below, tan_below) : poor[static_cast<std::size_t>(v)] != 0;
@@ -239,7 +241,7 @@ void smooth_poor_vertices(FoamMesh& mesh, const std::vector<std::uint8_t>& poor,
   const std::ptrdiff_t to_smooth = std::count(poor.begin(), poor.end(), std::uint8_t{1});
   if (to_smooth < kLevelsFrom || 16 * to_smooth < static_cast<std::ptrdiff_t>(nv)) {
     for (Index v = 0; v < nv; ++v) {
-      if (!free_vertex(v) || !still_poor(v)) continue;
+      if (!free_vertex(mesh, v) || !still_poor(v)) continue;
       if (smooth_vertex(mesh, v, s.smoothing_weight, rules_at(v), &grid).empty()) note_move(v);
     }
     return;
@@ -253,7 +255,7 @@ void smooth_poor_vertices(FoamMesh& mesh, const std::vector<std::uint8_t>& poor,
   std::vector<Turn> turns;
   std::vector<std::int32_t> reach(static_cast<std::size_t>(nv), 0);
   for (Index v = 0; v < nv; ++v) {
-    if (!free_vertex(v)) continue;
+    if (!free_vertex(mesh, v)) continue;
     std::int32_t level = reach[static_cast<std::size_t>(v)];
     for (Index f : mesh.vertex_faces(VertexId(v))) {
       for (Index w : mesh.tri(FaceId(f))) level = std::max(level, reach[static_cast<std::size_t>(w)]);
@@ -281,7 +283,7 @@ void smooth_poor_vertices(FoamMesh& mesh, const std::vector<std::uint8_t>& poor,
     bool movable = false;  // asked, and smoothing_move() found a move
     bool passes = false;   // movable, and the move passes check_rewrite()
     Rewrite move;
-    std::pair<Vec3, Vec3> footprint{Vec3::Zero(), Vec3::Zero()};
+    spatial::Box footprint;
   };
   const auto plan = [&](Index v, Plan& p) {
     p = Plan{};
@@ -291,12 +293,9 @@ void smooth_poor_vertices(FoamMesh& mesh, const std::vector<std::uint8_t>& poor,
     p.footprint = move_footprint(mesh, v, p.movable ? p.move.moves[0].second : mesh.position(VertexId(v)));
     p.passes = p.movable && check_rewrite(mesh, p.move, rules_at(v), &grid).empty();
   };
-  const auto apart = [](const std::pair<Vec3, Vec3>& a, const std::pair<Vec3, Vec3>& b) {
-    return (a.second.array() < b.first.array()).any() || (b.second.array() < a.first.array()).any();
-  };
   std::vector<Plan> plans;
   std::vector<Index> asked;
-  std::vector<std::pair<Vec3, Vec3>> made;  // footprints of the level's moves so far
+  std::vector<spatial::Box> made;  // footprints of the level's moves so far
   for (std::int32_t level = 1; level <= levels; ++level) {
     // The level's vertices that are asked at all: a poor one, or one whose faces have changed.
     asked.clear();
@@ -319,7 +318,7 @@ void smooth_poor_vertices(FoamMesh& mesh, const std::vector<std::uint8_t>& poor,
     for (std::size_t k = 0; k < n; ++k) {
       const Index v = asked[k];
       Plan& p = plans[k];
-      if (p.asked && std::any_of(made.begin(), made.end(), [&](const auto& m) { return !apart(m, p.footprint); })) {
+      if (p.asked && std::any_of(made.begin(), made.end(), [&](const spatial::Box& m) { return spatial::boxes_overlap(m, p.footprint); })) {
         plan(v, p);  // something it read may have changed: asked again on the mesh as it is
       }
       if (!p.passes) continue;
@@ -572,7 +571,6 @@ TrackerReport track(FoamMesh& mesh, const TrackerSettings& s) {
     const Index nf = mesh.face_slots();
     std::vector<std::uint8_t> poor_face(static_cast<std::size_t>(nf), 0);
     std::vector<std::uint8_t> poor(static_cast<std::size_t>(nv), 0);
-    const auto free_vertex = [&mesh](Index v) { return mesh.alive(VertexId(v)) && !mesh.constrained(VertexId(v)); };
     tbb::parallel_for(tbb::blocked_range<Index>(0, nf, kParallelGrain), [&](const tbb::blocked_range<Index>& r) {
       for (Index f = r.begin(); f < r.end(); ++f) {
         poor_face[static_cast<std::size_t>(f)] =
@@ -581,7 +579,7 @@ TrackerReport track(FoamMesh& mesh, const TrackerSettings& s) {
     });
     tbb::parallel_for(tbb::blocked_range<Index>(0, nv, kParallelGrain), [&](const tbb::blocked_range<Index>& r) {
       for (Index v = r.begin(); v < r.end(); ++v) {
-        if (!free_vertex(v)) continue;
+        if (!free_vertex(mesh, v)) continue;
         const auto faces = mesh.vertex_faces(VertexId(v));
         poor[static_cast<std::size_t>(v)] =
             std::any_of(faces.begin(), faces.end(), [&](Index f) { return poor_face[static_cast<std::size_t>(f)] != 0; }) ||
