@@ -7,6 +7,25 @@
 
 namespace plateau::fixtures {
 
+/// Adds a flat n×n grid film of side `size` at height z (labels lo|hi), corners at (x0, y0), its
+/// border vertices constrained.
+inline void add_sheet(FoamMesh& m, int n, double size, double z, Label lo, Label hi, double x0 = 0, double y0 = 0) {
+  const Index base = m.vertex_slots();
+  for (int j = 0; j <= n; ++j) {
+    for (int i = 0; i <= n; ++i) {
+      const bool edge = i == 0 || j == 0 || i == n || j == n;
+      m.add_vertex(Vec3(x0 + size * i / n, y0 + size * j / n, z), Vec3::Zero(), edge);
+    }
+  }
+  const auto id = [&](int i, int j) { return base + j * (n + 1) + i; };
+  for (int j = 0; j < n; ++j) {
+    for (int i = 0; i < n; ++i) {
+      m.add_face({id(i, j), id(i + 1, j), id(i + 1, j + 1)}, {hi, lo});
+      m.add_face({id(i, j), id(i + 1, j + 1), id(i, j + 1)}, {hi, lo});
+    }
+  }
+}
+
 /// Regular tetrahedron-like bubble: region 1 inside (back), air 0 outside; volume 1/6.
 inline FoamMesh tetrahedral_bubble() {
   FoamMesh m;

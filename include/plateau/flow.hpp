@@ -29,6 +29,16 @@ enum class JunctionRule : std::uint8_t {
   NeighborAverage,
 };
 
+/// How the stability bound that decides sub-steps is worked out (see stable_time_step()).
+enum class StabilityBound : std::uint8_t {
+  /// Gershgorin's row sums: cheap, and 19-25 % under the true limit on remeshed films. The extra
+  /// margin keeps the fine triangles at Plateau borders well inside it, which the borders'
+  /// angles need (see the README).
+  Gershgorin,
+  /// Tightened by triangles to within a few per cent of the limit: fewer sub-steps.
+  Triangles,
+};
+
 /// How the volume correction solves its region system (one row per closed region).
 enum class VolumeSolver {
   /// Direct below kIterativeVolumeSolveFrom closed regions, iterative from there.
@@ -62,6 +72,7 @@ struct FlowSettings {
   JunctionRule junction_rule = JunctionRule::ConstraintGradient;
   VolumeSolver volume_solver = VolumeSolver::Auto;
   double cfl_safety = 0.9;        ///< fraction of the stability bound a sub-step may use
+  StabilityBound stability_bound = StabilityBound::Gershgorin;
   double max_travel = 0.3;        ///< largest move per sub-step, as a fraction of the shortest incident edge
   /// The most sub-steps the travel bound may ask for on account of free vertices: beyond it the
   /// fastest free vertices are slowed instead (their travel per sub-step held to max_travel × their
@@ -124,10 +135,16 @@ void release_limiter_workspace();
 /// crossing already existed in `before`, it stops once nothing is left to undo.
 Index freeze_crossings(FoamMesh& mesh, std::span<const Vec3> before);
 
-/// Largest stable time step of the current mesh for surface tension σ: 2/√(β λ), with λ a
-/// Gershgorin bound on the largest eigenvalue of M⁻¹L' (L' the extended cotangent matrix,
-/// M the lumped masses). Infinite for a mesh with no free vertex.
-double stable_time_step(const FoamMesh& mesh, double surface_tension);
+/// Largest stable time step of the current mesh for surface tension σ: 2/√(β λ), with λ an upper
+/// bound on the largest eigenvalue of M⁻¹K on the free vertices (K the cotangent matrix, the
+/// area's Hessian for motion normal to a flat film; M the lumped masses). Gershgorin's bound, or
+/// with StabilityBound::Triangles the smaller of it and one by triangles (K_T ≤ λ_T M_T on every
+/// face, for a split of the masses among the faces that five passes adapt to the stiffest ones):
+/// within a few per cent of the true limit on remeshed films, where Gershgorin's bound alone is
+/// some 20 % below it. Infinite for a mesh with no free vertex. A step tightens the bound by
+/// triangles only as far as it needs.
+double stable_time_step(const FoamMesh& mesh, double surface_tension,
+                        StabilityBound kind = StabilityBound::Gershgorin);
 
 namespace detail {
 struct VolumeLayout;

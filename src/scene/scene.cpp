@@ -38,6 +38,7 @@ const std::vector<std::string> kFlowKeys = {"dt",
                                             "junction_rule",
                                             "volume_solver",
                                             "cfl_safety",
+                                            "stability_bound",
                                             "max_travel",
                                             "max_travel_substeps",
                                             "adaptive_substeps",
@@ -333,6 +334,16 @@ void parse_flow(const Parser& p, const json& f, FlowSettings& s) {
   }
   if (f.contains("cfl_safety"))
     s.cfl_safety = p.in_range(f["cfl_safety"], "flow.cfl_safety", 0, 1, true);
+  if (f.contains("stability_bound")) {
+    const std::string b = p.string(f["stability_bound"], "flow.stability_bound");
+    if (b == "gershgorin") {
+      s.stability_bound = StabilityBound::Gershgorin;
+    } else if (b == "triangles") {
+      s.stability_bound = StabilityBound::Triangles;
+    } else {
+      p.fail("flow.stability_bound", "unknown bound '" + b + "'; expected gershgorin or triangles");
+    }
+  }
   if (f.contains("max_travel"))
     s.max_travel = p.in_range(f["max_travel"], "flow.max_travel", 0, 10, true);
   if (f.contains("max_travel_substeps"))
@@ -674,6 +685,10 @@ const char* junction_rule_name(JunctionRule r) {
   return "constraint_gradient";
 }
 
+const char* stability_bound_name(StabilityBound b) {
+  return b == StabilityBound::Triangles ? "triangles" : "gershgorin";
+}
+
 const char* volume_solver_name(VolumeSolver v) {
   switch (v) {
     case VolumeSolver::Auto:
@@ -793,6 +808,7 @@ json scene_to_json(const Scene& s) {
                {"junction_rule", junction_rule_name(f.junction_rule)},
                {"volume_solver", volume_solver_name(f.volume_solver)},
                {"cfl_safety", f.cfl_safety},
+               {"stability_bound", stability_bound_name(f.stability_bound)},
                {"max_travel", f.max_travel},
                {"max_travel_substeps", f.max_travel_substeps},
                {"adaptive_substeps", f.adaptive_substeps},

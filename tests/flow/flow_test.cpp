@@ -1,7 +1,11 @@
 #include <gtest/gtest.h>
 
+#include <Eigen/Dense>
+
 #include <algorithm>
+#include <cmath>
 #include <limits>
+#include <random>
 
 #include "fixtures.hpp"
 #include "plateau/edges.hpp"
@@ -231,6 +235,151 @@ TEST(Flow, ConstrainedVerticesFollowTheirScript) {
     const Vec3 expect = before.position(v) + 10 * fs.dt * before.velocity(v);
     EXPECT_NEAR((s.mesh.position(v) - expect).norm(), 0.0, 1e-12);
   }
+}
+
+namespace {
+
+/// The stability limit of the linear model exactly: 2/√(β λ), λ the largest eigenvalue of M⁻¹K on
+/// the free vertices (K the cotangent matrix with signed weights, M the lumped masses), from a
+/// dense eigen solve of M^{-1/2} K M^{-1/2}.
+double exact_stable_step(const FoamMesh& m, double surface_tension) {
+  const std::vector<double> mass = lumped_masses(m);
+  std::vector<Index> row(static_cast<std::size_t>(m.vertex_slots()), -1);
+  Index n = 0;
+  for (VertexId v : m.vertices()) {
+    if (!m.constrained(v) && mass[static_cast<std::size_t>(v.idx)] > 0) row[static_cast<std::size_t>(v.idx)] = n++;
+  }
+  Eigen::MatrixXd k = Eigen::MatrixXd::Zero(n, n);
+  for (FaceId f : m.faces()) {
+    const Tri& t = m.tri(f);
+    for (int c = 0; c < 3; ++c) {
+      const Index a = t[(c + 1) % 3];
+      const Index b = t[(c + 2) % 3];
+      const Vec3 ea = m.position(VertexId(a)) - m.position(VertexId(t[c]));
+      const Vec3 eb = m.position(VertexId(b)) - m.position(VertexId(t[c]));
+      const double w = 0.5 * ea.dot(eb) / ea.cross(eb).norm();  // edge ab, opposite corner c
+      const Index i = row[static_cast<std::size_t>(a)];
+      const Index j = row[static_cast<std::size_t>(b)];
+      if (i >= 0) k(i, i) += w;
+      if (j >= 0) k(j, j) += w;
+      if (i >= 0 && j >= 0) {
+        k(i, j) -= w;
+        k(j, i) -= w;
+      }
+    }
+  }
+  Eigen::VectorXd scale(n);
+  for (VertexId v : m.vertices()) {
+    const Index i = row[static_cast<std::size_t>(v.idx)];
+    if (i >= 0) scale(i) = 1.0 / std::sqrt(mass[static_cast<std::size_t>(v.idx)]);
+  }
+  const Eigen::MatrixXd s = scale.asDiagonal() * k * scale.asDiagonal();
+  const double lambda = Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(s, Eigen::EigenvaluesOnly).eigenvalues().maxCoeff();
+  return 2.0 / std::sqrt(2.0 * surface_tension * lambda);
+}
+
+/// A 12 × 12 grid film of side 1 with its border pinned, its inner vertices moved in the plane by
+/// up to a quarter of the spacing (an irregular mesh) and off it by up to `amplitude`.
+FoamMesh jittered_sheet(double amplitude) {
+  FoamMesh m;
+  fixtures::add_sheet(m, 12, 1.0, 0.0, 0, 1);
+  m.regions().set_open(0);
+  m.regions().set_open(1);
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  for (VertexId v : m.vertices()) {
+    if (m.constrained(v)) continue;
+    m.position(v) += Vec3(0.25 * u(rng) / 12, 0.25 * u(rng) / 12, amplitude * u(rng));
+  }
+  return m;
+}
+
+double largest_height(const FoamMesh& m) {
+  double h = 0;
+  for (VertexId v : m.vertices()) h = std::max(h, std::abs(m.position(v).z()));
+  return h;
+}
+
+}  // namespace
+
+TEST(Flow, StabilityBoundLiesJustBelowTheLargestEigenvalueLimit) {
+  // The bound must never exceed the limit of the linear model (that would let a step blow up), and
+  // the split of the masses among the triangles brings it within 10 % of it (measured: 3.1 %, 7.0 %
+  // and 1.8 %). Gershgorin's bound alone is 19-25 % below on these meshes (λ about 1.5-1.75 times
+  // the true one).
+  FlowSettings fs;
+  std::vector<std::pair<std::string, FoamMesh>> meshes;
+  meshes.emplace_back("sheet", jittered_sheet(0.02));
+  // The generated bubbles are grids of right triangles, whose diagonals carry no weight: their
+  // graphs are bipartite and Gershgorin's bound is exact on them. Remeshed, they are not.
+  for (auto [name, scene] : {std::pair{"cube bubble", make_cube_bubble(8, 1.0)},
+                             std::pair{"double bubble", make_double_bubble(6, 2.0612)}}) {
+    GeneratedScene g = prepared(std::move(scene));
+    fs.dt = 0.03;
+    const TrackerSettings ts = resolve_tracker_settings(TrackerSettings{}, g.mesh);
+    for (int i = 0; i < 20; ++i) {
+      track(g.mesh, ts);
+      flow_step(g.mesh, fs);
+    }
+    meshes.emplace_back(name, std::move(g.mesh));
+  }
+  for (const auto& [name, m] : meshes) {
+    const double exact = exact_stable_step(m, fs.surface_tension);
+    const double bound = stable_time_step(m, fs.surface_tension, StabilityBound::Triangles);
+    EXPECT_LE(bound, exact * (1 + 1e-9)) << name;
+    EXPECT_GE(bound, 0.9 * exact) << name;
+    const double gershgorin = stable_time_step(m, fs.surface_tension);
+    EXPECT_LE(gershgorin, 0.85 * exact) << name;
+    // A step between the two bounds: flow_step() sub-steps it with Gershgorin's bound only (the
+    // travel bound, which these unrelaxed meshes would meet first, is set aside).
+    FlowSettings between = fs;
+    between.dt = 0.95 * between.cfl_safety * bound;
+    between.max_travel = 1e6;
+    std::array<int, 2> substeps{};
+    for (const StabilityBound kind : {StabilityBound::Gershgorin, StabilityBound::Triangles}) {
+      FoamMesh copy = m;
+      between.stability_bound = kind;
+      substeps[kind == StabilityBound::Triangles ? 1 : 0] = flow_step(copy, between).substeps;
+    }
+    EXPECT_LT(substeps[1], substeps[0]) << name;
+  }
+}
+
+TEST(Flow, StepsJustBelowTheStabilityBoundStayStableAndJustAboveTheLimitBlowUp) {
+  // A pinned film with small bumps: its normal motion is the linear model's. At 0.98 of the bound
+  // (no sub-steps) 2000 steps keep the bumps bounded (symplectic Euler near its limit amplifies a
+  // mode at most 1/√(1 - (hω/2)²) ≈ 5 times); at 1.05 of the exact limit the fastest mode grows
+  // about 1.9 times a step.
+  const double amplitude = 1e-4;
+  FlowSettings fs;
+  fs.volume_correction = false;
+  fs.adaptive_substeps = false;
+  fs.cfl_safety = 1.0;
+  fs.stability_bound = StabilityBound::Triangles;
+  FoamMesh stable = jittered_sheet(amplitude);
+  const double h0 = largest_height(stable);
+  fs.dt = 0.98 * stable_time_step(stable, fs.surface_tension, StabilityBound::Triangles);
+  double highest = 0;
+  for (int i = 0; i < 2000; ++i) {
+    flow_step(stable, fs);
+    highest = std::max(highest, largest_height(stable));
+  }
+  EXPECT_LT(highest, 10 * h0);
+
+  // Past the limit, the same update by hand (flow_step() would refuse the step).
+  FoamMesh unstable = jittered_sheet(amplitude);
+  const double h = 1.05 * exact_stable_step(unstable, fs.surface_tension);
+  for (int i = 0; i < 60; ++i) {
+    const std::vector<Vec3> grad = area_gradient(unstable);
+    const std::vector<double> mass = lumped_masses(unstable);
+    for (VertexId v : unstable.vertices()) {
+      if (unstable.constrained(v)) continue;
+      unstable.velocity(v) -= h * 2.0 * fs.surface_tension * grad[static_cast<std::size_t>(v.idx)] /
+                              mass[static_cast<std::size_t>(v.idx)];
+      unstable.position(v) += h * unstable.velocity(v);
+    }
+  }
+  EXPECT_GT(largest_height(unstable), 1000 * h0);
 }
 
 TEST(Flow, SubStepsAboveTheStabilityBound) {

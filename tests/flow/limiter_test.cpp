@@ -11,6 +11,7 @@
 #include <numbers>
 #include <random>
 
+#include "fixtures.hpp"
 #include "flow/limiter_detail.hpp"
 #include "plateau/flow.hpp"
 #include "plateau/generators.hpp"
@@ -21,24 +22,6 @@
 using namespace plateau;
 
 namespace {
-
-/// A flat n×n grid film of side `size` at height z (labels lo|hi), corners at (x0, y0).
-void add_sheet(FoamMesh& m, int n, double size, double z, Label lo, Label hi, double x0 = 0, double y0 = 0) {
-  const Index base = m.vertex_slots();
-  for (int j = 0; j <= n; ++j) {
-    for (int i = 0; i <= n; ++i) {
-      const bool edge = i == 0 || j == 0 || i == n || j == n;
-      m.add_vertex(Vec3(x0 + size * i / n, y0 + size * j / n, z), Vec3::Zero(), edge);
-    }
-  }
-  const auto id = [&](int i, int j) { return base + j * (n + 1) + i; };
-  for (int j = 0; j < n; ++j) {
-    for (int i = 0; i < n; ++i) {
-      m.add_face({id(i, j), id(i + 1, j), id(i + 1, j + 1)}, {hi, lo});
-      m.add_face({id(i, j), id(i + 1, j + 1), id(i, j + 1)}, {hi, lo});
-    }
-  }
-}
 
 std::vector<Vec3> snapshot(const FoamMesh& m) { return {m.positions().begin(), m.positions().end()}; }
 
@@ -61,9 +44,9 @@ TEST(Limiter, SheetsDrivenTogetherAtTenTimesTheirGapNeverCross) {
   const double gap = 0.01;
   const double delta = 1e-4;
   FoamMesh m;
-  add_sheet(m, 6, 1.0, 0.0, 0, 1);
+  fixtures::add_sheet(m, 6, 1.0, 0.0, 0, 1);
   const Index upper = m.vertex_slots();
-  add_sheet(m, 6, 1.0, gap, 2, 3, 0, 0);
+  fixtures::add_sheet(m, 6, 1.0, gap, 2, 3, 0, 0);
   double previous_gap = gap;
   for (int step = 0; step < 5; ++step) {
     const std::vector<Vec3> before = snapshot(m);
@@ -92,9 +75,9 @@ TEST(Limiter, SheetsDrivenTogetherAtTenTimesTheirGapNeverCross) {
 TEST(Limiter, CoherentMotionFarFromOtherSheetsIsUntouched) {
   // A sheet translated as a whole, far from the other: no pair is close, nothing changes.
   FoamMesh m;
-  add_sheet(m, 4, 1.0, 0.0, 0, 1);
+  fixtures::add_sheet(m, 4, 1.0, 0.0, 0, 1);
   const Index upper = m.vertex_slots();
-  add_sheet(m, 4, 1.0, 0.5, 2, 3);
+  fixtures::add_sheet(m, 4, 1.0, 0.5, 2, 3);
   const std::vector<Vec3> before = snapshot(m);
   for (Index v = upper; v < m.vertex_slots(); ++v) m.position(VertexId(v)).x() += 0.3;
   const std::vector<Vec3> proposed = snapshot(m);
@@ -150,7 +133,7 @@ TEST(Limiter, ScriptedMotionThatAloneClosesTheGapIsReportedAndFrozenFreeVertices
   // A constrained vertex driven into another film: the limiter cannot shorten it, so it reports
   // the pair; the exact fallback then undoes every move of the crossing triangles.
   FoamMesh m;
-  add_sheet(m, 2, 1.0, 0.0, 0, 1);
+  fixtures::add_sheet(m, 2, 1.0, 0.0, 0, 1);
   const Index p = m.add_vertex(Vec3(0.4, 0.4, 0.05), Vec3::Zero(), true).idx;
   m.add_vertex(Vec3(0.6, 0.4, 0.3), Vec3::Zero(), true);
   m.add_vertex(Vec3(0.4, 0.6, 0.3), Vec3::Zero(), true);
@@ -433,8 +416,8 @@ TEST(Limiter, RoughSheetsFacingEachOtherKeepTheClearance) {
   int near = 0;
   for (int trial = 0; trial < 8; ++trial) {
     FoamMesh m;
-    add_sheet(m, 10, 1.0, 0.0, 0, 1);
-    add_sheet(m, 3, 1.0, 0.05, 2, 3, 0.03, 0.02);
+    fixtures::add_sheet(m, 10, 1.0, 0.0, 0, 1);
+    fixtures::add_sheet(m, 3, 1.0, 0.05, 2, 3, 0.03, 0.02);
     for (Index v = 0; v < m.vertex_slots(); ++v) {
       m.set_constrained(VertexId(v), false);
       m.position(VertexId(v)) += Vec3(0.05 * unit(rng), 0.05 * unit(rng), 0.03 * unit(rng));
@@ -527,8 +510,8 @@ TEST(Limiter, EdgeSweptAcrossTheOppositeEdgeOfAHingeIsStopped) {
 TEST(Limiter, ResultDoesNotDependOnTheThreadCount) {
   std::mt19937 rng(24);
   FoamMesh start;
-  add_sheet(start, 10, 1.0, 0.0, 0, 1);
-  add_sheet(start, 10, 1.0, 0.02, 2, 3, 0.01, 0.01);
+  fixtures::add_sheet(start, 10, 1.0, 0.0, 0, 1);
+  fixtures::add_sheet(start, 10, 1.0, 0.02, 2, 3, 0.01, 0.01);
   for (Index v = 0; v < start.vertex_slots(); ++v) start.set_constrained(VertexId(v), false);
   const std::vector<Vec3> before = snapshot(start);
   jiggle(start, rng, 0.05);
