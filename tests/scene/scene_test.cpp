@@ -68,6 +68,7 @@ TEST(SceneParse, DefaultsMatchTheSettingsStructs) {
   EXPECT_EQ(s.flow.damping, f.damping);
   EXPECT_EQ(s.flow.volume_iterations, f.volume_iterations);
   EXPECT_EQ(s.flow.junction_rule, f.junction_rule);
+  EXPECT_EQ(s.flow.stability_bound, StabilityBound::Gershgorin);
   EXPECT_EQ(s.tracker.enabled, t.enabled);
   EXPECT_EQ(s.tracker.edge_length, t.edge_length);
   EXPECT_EQ(s.tracker.max_edge_ratio, t.max_edge_ratio);
@@ -206,6 +207,9 @@ TEST(SceneParse, RangesAreChecked) {
             std::string::npos);
   EXPECT_NE(parse_error(base, {"flow.volume_solver=lu"}).find("flow.volume_solver: unknown solver 'lu'; expected auto, direct or iterative"),
             std::string::npos);
+  EXPECT_NE(parse_error(base, {"flow.stability_bound=exact"})
+                .find("flow.stability_bound: unknown bound 'exact'; expected gershgorin or triangles"),
+            std::string::npos);
   EXPECT_NE(parse_error(base, {"steps=3", "time=1"}).find("time: give either steps or time"),
             std::string::npos);
 }
@@ -268,6 +272,12 @@ TEST(SceneJson, RoundTrips) {
     EXPECT_EQ(parse(scene_to_json(a).dump()).flow.volume_solver, a.flow.volume_solver) << solver;
     EXPECT_EQ(scene_to_json(a)["flow"]["volume_solver"], solver);
   }
+  for (const char* bound : {"gershgorin", "triangles"}) {
+    const Scene a = parse(kDouble, {std::string("flow.stability_bound=") + bound});
+    EXPECT_EQ(parse(scene_to_json(a).dump()).flow.stability_bound, a.flow.stability_bound) << bound;
+    EXPECT_EQ(scene_to_json(a)["flow"]["stability_bound"], bound);
+  }
+  EXPECT_EQ(parse(kDouble, {"flow.stability_bound=triangles"}).flow.stability_bound, StabilityBound::Triangles);
   EXPECT_EQ(parse(kDouble).flow.volume_solver, VolumeSolver::Auto);
   EXPECT_EQ(parse(kDouble, {"flow.volume_solver=direct"}).flow.volume_solver, VolumeSolver::Direct);
 }
