@@ -156,6 +156,14 @@ Contact contact_with(const FoamMesh& mesh, Index v, const std::pair<Label, Label
   Contact none;
   const Tri& t = mesh.tri(FaceId(f));
   if (t[0] == v || t[1] == v || t[2] == v) return none;
+  // From the labels alone: some region of v's sheet must lie on one side of f, with different
+  // regions beyond the two (else the tests at the end refuse f whatever the geometry). Faces of
+  // v's own pair of regions never qualify: a lone bubble has no merge to look for.
+  const FaceLabels fl = mesh.labels(FaceId(f));
+  const auto across = [&](Label gap) {
+    return fl.touches(gap) && fl.other(gap) != (regs.first == gap ? regs.second : regs.first);
+  };
+  if (!across(regs.first) && !across(regs.second)) return none;
   const Vec3& p = mesh.position(VertexId(v));
   const Vec3& p0 = mesh.position(VertexId(t[0]));
   const Vec3& p1 = mesh.position(VertexId(t[1]));
@@ -174,7 +182,6 @@ Contact contact_with(const FoamMesh& mesh, Index v, const std::pair<Label, Label
   if (!near) near = ring_set(mesh, v, std::max(1, s.exclude_rings));
   if (near->count(t[0]) || near->count(t[1]) || near->count(t[2])) return none;
   // The region between them, seen from both sides, must be the same.
-  const FaceLabels fl = mesh.labels(FaceId(f));
   const Label face_side = (p - q).dot(nf) > 0 ? fl.front : fl.back;
   const Vec3 nv = normal_into(mesh, v, regs.first);
   const Label vertex_side = (q - p).dot(nv) > 0 ? regs.first : regs.second;
