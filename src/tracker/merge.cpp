@@ -146,6 +146,17 @@ struct Contact {
   double distance = 0;
 };
 
+/// From the labels alone, whether a face with labels `face` could be in a merge contact with the
+/// sheet between `regs`: some region of the sheet must lie on one side of the face, with different
+/// regions beyond the two (else contact_with() refuses the face whatever the geometry). Faces of the
+/// sheet's own pair of regions never qualify: a lone bubble has no merge to look for.
+bool labels_can_meet(const FaceLabels& face, const std::pair<Label, Label>& regs) {
+  const auto across = [&](Label gap) {
+    return face.touches(gap) && face.other(gap) != (regs.first == gap ? regs.second : regs.first);
+  };
+  return across(regs.first) || across(regs.second);
+}
+
 /// The contact of film vertex v (sheet regions `regs`) with face f, closer than `radius` and
 /// nearer than `best` (face < 0 if it is none): f not within `exclude_rings` of v (`near`, built
 /// on first use), with the same region between them seen from both sides and different regions
@@ -156,14 +167,8 @@ Contact contact_with(const FoamMesh& mesh, Index v, const std::pair<Label, Label
   Contact none;
   const Tri& t = mesh.tri(FaceId(f));
   if (t[0] == v || t[1] == v || t[2] == v) return none;
-  // From the labels alone: some region of v's sheet must lie on one side of f, with different
-  // regions beyond the two (else the tests at the end refuse f whatever the geometry). Faces of
-  // v's own pair of regions never qualify: a lone bubble has no merge to look for.
   const FaceLabels fl = mesh.labels(FaceId(f));
-  const auto across = [&](Label gap) {
-    return fl.touches(gap) && fl.other(gap) != (regs.first == gap ? regs.second : regs.first);
-  };
-  if (!across(regs.first) && !across(regs.second)) return none;
+  if (!labels_can_meet(fl, regs)) return none;
   const Vec3& p = mesh.position(VertexId(v));
   const Vec3& p0 = mesh.position(VertexId(t[0]));
   const Vec3& p1 = mesh.position(VertexId(t[1]));
@@ -210,17 +215,39 @@ Contact nearest_contact(const FoamMesh& mesh, Index v, double radius, const Merg
   return best;
 }
 
-/// True if film vertex v has a contact closer than `radius` (nearest_contact would find one).
-bool has_contact(const FoamMesh& mesh, Index v, double radius, const MergeSettings& s, const FaceGrid& grid) {
-  const auto regs = sheet_regions(mesh, v);
-  if (!regs) return false;
+/// True if film vertex v of the sheet between `regs` has a contact closer than `radius`
+/// (nearest_contact would find one).
+bool has_contact(const FoamMesh& mesh, Index v, const std::pair<Label, Label>& regs, double radius,
+                 const MergeSettings& s, const FaceGrid& grid) {
   const Vec3& p = mesh.position(VertexId(v));
   const Vec3 r = Vec3::Constant(radius);
   std::optional<std::set<Index>> near;
   const double inf = std::numeric_limits<double>::infinity();
   return grid.any_of(mesh, p - r, p + r,
-                     [&](Index f) { return contact_with(mesh, v, *regs, f, radius, inf, s, near).face >= 0; });
+                     [&](Index f) { return contact_with(mesh, v, regs, f, radius, inf, s, near).face >= 0; });
 }
+
+/// Whether a sheet between regions lo < hi could meet a face in a merge contact at all: some face
+/// of the mesh must have one of lo and hi on one side and another region than the sheet's on the
+/// other (labels_can_meet()). Built from the distinct region pairs of the faces.
+class MergePartners {
+ public:
+  explicit MergePartners(const FoamMesh& mesh) {
+    for (const FaceId f : mesh.faces()) {
+      const FaceLabels l = mesh.labels(f);
+      const std::pair<Label, Label> p{std::min(l.front, l.back), std::max(l.front, l.back)};
+      if (std::find(pairs_.begin(), pairs_.end(), p) == pairs_.end()) pairs_.push_back(p);
+    }
+  }
+  [[nodiscard]] bool any(const std::pair<Label, Label>& regs) const {
+    return std::any_of(pairs_.begin(), pairs_.end(), [&](const std::pair<Label, Label>& p) {
+      return labels_can_meet(FaceLabels{p.first, p.second}, regs);
+    });
+  }
+
+ private:
+  std::vector<std::pair<Label, Label>> pairs_;  ///< distinct (min, max) label pairs of the faces
+};
 
 /// The face's winding in the orientation whose front is `front` (reversed if needed).
 Tri canonical(const FoamMesh& mesh, Index f, Label front) {
@@ -307,11 +334,15 @@ MergeReport merge_sheets(FoamMesh& mesh, const MergeSettings& s, const RewriteRu
     const std::vector<int> hops = hops_to_features(mesh, s.feature_rings);
     // A merge starts only where some vertex is within the merge distance: that is looked for
     // first, in parallel and with the smaller search radius (most steps have no contact at all).
+    // Sheets that no face could meet in a merge are passed over (a lone bubble's are all).
     std::atomic<bool> triggered = false;
+    const MergePartners partners(mesh);
     tbb::parallel_for(tbb::blocked_range<Index>(0, mesh.vertex_slots(), kParallelGrain), [&](const tbb::blocked_range<Index>& r) {
       for (Index v = r.begin(); v < r.end() && !triggered.load(std::memory_order_relaxed); ++v) {
         if (!mesh.alive(VertexId(v)) || hops[v] < s.feature_rings) continue;
-        if (has_contact(mesh, v, s.merge_distance, s, *grid)) triggered = true;
+        const auto regs = sheet_regions(mesh, v);
+        if (!regs || !partners.any(*regs)) continue;
+        if (has_contact(mesh, v, *regs, s.merge_distance, s, *grid)) triggered = true;
       }
     });
     if (!triggered) break;
