@@ -279,19 +279,20 @@ const char* flip_refusal(const FoamMesh& mesh, Index a, Index b, FlipProposal& o
   out.c = c;
   out.d = d;
   if (c == d) return "degenerate pair";
-  if (has_edge(mesh, c, d)) return "the flipped edge exists already";
   const Vec3& pa = mesh.position(VertexId(a));
   const Vec3& pb = mesh.position(VertexId(b));
   const Vec3& pc = mesh.position(VertexId(c));
   const Vec3& pd = mesh.position(VertexId(d));
-  // Flip only nearly planar pairs that violate the Delaunay condition.
+  // Flip only nearly planar pairs that violate the Delaunay condition (asked first: it turns down
+  // most edges).
+  if (certainly_delaunay(pa, pb, pc, pd) || angle_at(pc, pa, pb) + angle_at(pd, pa, pb) <= std::numbers::pi + 1e-9) {
+    return "already Delaunay";
+  }
   const Vec3 n1 = triangle_area_normal(pa, pb, pc).normalized();
   const Vec3 n2 = triangle_area_normal(pb, pa, pd).normalized();
   static const double flat_enough = std::cos(20 * kDeg);
   if (n1.dot(n2) < flat_enough) return "too curved to flip";
-  if (certainly_delaunay(pa, pb, pc, pd) || angle_at(pc, pa, pb) + angle_at(pd, pa, pb) <= std::numbers::pi + 1e-9) {
-    return "already Delaunay";
-  }
+  if (has_edge(mesh, c, d)) return "the flipped edge exists already";
   out.f1 = f1;
   out.f2 = f2;
   return nullptr;
