@@ -15,6 +15,7 @@
 #include <sstream>
 
 #include <tbb/blocked_range.h>
+#include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 
 #include "plateau/geometry.hpp"
@@ -227,26 +228,57 @@ bool has_contact(const FoamMesh& mesh, Index v, const std::pair<Label, Label>& r
                      [&](Index f) { return contact_with(mesh, v, regs, f, radius, inf, s, near).face >= 0; });
 }
 
-/// Whether a sheet between regions lo < hi could meet a face in a merge contact at all: some face
-/// of the mesh must have one of lo and hi on one side and another region than the sheet's on the
-/// other (labels_can_meet()). Built from the distinct region pairs of the faces.
+/// Whether a sheet between regions a and b could meet a face in a merge contact at all: some face
+/// must have a or b on one side and another region than the sheet's other one on the other side
+/// (labels_can_meet()), that is, a or b must bound faces with two different regions beyond. Found
+/// per region in two parallel passes over the faces: the smallest region met across it, then
+/// whether another one is (both independent of the order of the faces).
 class MergePartners {
  public:
   explicit MergePartners(const FoamMesh& mesh) {
-    for (const FaceId f : mesh.faces()) {
-      const FaceLabels l = mesh.labels(f);
-      const std::pair<Label, Label> p{std::min(l.front, l.back), std::max(l.front, l.back)};
-      if (std::find(pairs_.begin(), pairs_.end(), p) == pairs_.end()) pairs_.push_back(p);
+    const auto nl = static_cast<std::size_t>(std::max<Label>(static_cast<Label>(mesh.regions().size()), mesh.label_bound()));
+    const Index nf = mesh.face_slots();
+    using Range = tbb::blocked_range<Index>;
+    constexpr Label kNone = std::numeric_limits<Label>::max();
+    // Calls fn(r, o) for both sides r of every live face, o the region across.
+    const auto each_side = [&](const Range& r, auto&& fn) {
+      for (Index f = r.begin(); f < r.end(); ++f) {
+        if (!mesh.alive(FaceId(f))) continue;
+        const FaceLabels l = mesh.labels(FaceId(f));
+        fn(l.front, l.back);
+        fn(l.back, l.front);
+      }
+    };
+    tbb::enumerable_thread_specific<std::vector<Label>> least([&] { return std::vector<Label>(nl, kNone); });
+    tbb::parallel_for(Range(0, nf, 4096), [&](const Range& r) {
+      std::vector<Label>& mine = least.local();
+      each_side(r, [&](Label side, Label across) {
+        Label& m = mine[static_cast<std::size_t>(side)];
+        m = std::min(m, across);
+      });
+    });
+    std::vector<Label> first(nl, kNone);
+    for (const auto& part : least) {
+      for (std::size_t k = 0; k < nl; ++k) first[k] = std::min(first[k], part[k]);
+    }
+    tbb::enumerable_thread_specific<std::vector<std::uint8_t>> other([&] { return std::vector<std::uint8_t>(nl, 0); });
+    tbb::parallel_for(Range(0, nf, 4096), [&](const Range& r) {
+      std::vector<std::uint8_t>& mine = other.local();
+      each_side(r, [&](Label side, Label across) {
+        if (across != first[static_cast<std::size_t>(side)]) mine[static_cast<std::size_t>(side)] = 1;
+      });
+    });
+    several_.assign(nl, 0);
+    for (const auto& part : other) {
+      for (std::size_t k = 0; k < nl; ++k) several_[k] |= part[k];
     }
   }
   [[nodiscard]] bool any(const std::pair<Label, Label>& regs) const {
-    return std::any_of(pairs_.begin(), pairs_.end(), [&](const std::pair<Label, Label>& p) {
-      return labels_can_meet(FaceLabels{p.first, p.second}, regs);
-    });
+    return several_[static_cast<std::size_t>(regs.first)] != 0 || several_[static_cast<std::size_t>(regs.second)] != 0;
   }
 
  private:
-  std::vector<std::pair<Label, Label>> pairs_;  ///< distinct (min, max) label pairs of the faces
+  std::vector<std::uint8_t> several_;  ///< per region: faces with two different regions across it
 };
 
 /// The face's winding in the orientation whose front is `front` (reversed if needed).
