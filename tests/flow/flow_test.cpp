@@ -347,9 +347,9 @@ TEST(Flow, StabilityBoundLiesJustBelowTheLargestEigenvalueLimit) {
 
 TEST(Flow, StepsJustBelowTheStabilityBoundStayStableAndJustAboveTheLimitBlowUp) {
   // A pinned film with small bumps: its normal motion is the linear model's. At 0.98 of the bound
-  // (no sub-steps) 2000 steps keep the bumps bounded (symplectic Euler near its limit amplifies a
+  // (no sub-steps) 600 steps keep the bumps bounded (symplectic Euler near its limit amplifies a
   // mode at most 1/√(1 - (hω/2)²) ≈ 5 times); at 1.05 of the exact limit the fastest mode grows
-  // about 1.9 times a step.
+  // about 1.9 times a step, and even at 1.001 of it by 1.06, 10¹⁶ times in those 600 steps.
   const double amplitude = 1e-4;
   FlowSettings fs;
   fs.volume_correction = false;
@@ -360,7 +360,7 @@ TEST(Flow, StepsJustBelowTheStabilityBoundStayStableAndJustAboveTheLimitBlowUp) 
   const double h0 = largest_height(stable);
   fs.dt = 0.98 * stable_time_step(stable, fs.surface_tension, StabilityBound::Triangles);
   double highest = 0;
-  for (int i = 0; i < 2000; ++i) {
+  for (int i = 0; i < 600; ++i) {
     flow_step(stable, fs);
     highest = std::max(highest, largest_height(stable));
   }
