@@ -57,6 +57,7 @@ const std::vector<std::string> kTrackerKeys = {"enabled",
                                                "smoothing",
                                                "smoothing_weight",
                                                "smoothing_angle_deg",
+                                               "smoothing_min_move",
                                                "junction_edge_ratio",
                                                "grading",
                                                "junction_refine_from_step",
@@ -393,6 +394,8 @@ void parse_tracker(const Parser& p, const json& t, TrackerSettings& s) {
   if (t.contains("junction_refine_from_step"))
     s.junction_refine_from_step = static_cast<std::int64_t>(
         p.in_range(t["junction_refine_from_step"], "tracker.junction_refine_from_step", 0, 1e12, false));
+  if (t.contains("smoothing_min_move"))
+    s.smoothing_min_move = p.in_range(t["smoothing_min_move"], "tracker.smoothing_min_move", 0, 1, false);
   if (t.contains("smoothing_angle_deg"))
     s.smoothing_angle_deg =
         p.in_range(t["smoothing_angle_deg"], "tracker.smoothing_angle_deg", 0, 60, false);
@@ -828,6 +831,7 @@ json scene_to_json(const Scene& s) {
                   {"smoothing", tr.smoothing},
                   {"smoothing_weight", tr.smoothing_weight},
                   {"smoothing_angle_deg", tr.smoothing_angle_deg},
+                  {"smoothing_min_move", tr.smoothing_min_move},
                   {"junction_edge_ratio", tr.junction_edge_ratio},
                   {"grading", tr.grading},
                   {"junction_refine_from_step", tr.junction_refine_from_step},

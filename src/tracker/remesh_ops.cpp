@@ -316,14 +316,15 @@ std::string flip_edge(FoamMesh& mesh, Index a, Index b, const RewriteRules& rule
   return why;
 }
 
-std::string smooth_vertex(FoamMesh& mesh, Index v, double weight, const RewriteRules& rules, FaceGrid* grid) {
+std::string smooth_vertex(FoamMesh& mesh, Index v, double weight, const RewriteRules& rules, FaceGrid* grid,
+                          double min_move) {
   Rewrite r;
-  const std::string why = smoothing_move(mesh, v, weight, r);
+  const std::string why = smoothing_move(mesh, v, weight, r, min_move);
   if (!why.empty()) return why;
   return apply_rewrite(mesh, r, rules, grid);
 }
 
-std::string smoothing_move(const FoamMesh& mesh, Index v, double weight, Rewrite& out) {
+std::string smoothing_move(const FoamMesh& mesh, Index v, double weight, Rewrite& out, double min_move) {
   const VertexRank rank = vertex_rank(mesh, v);
   const Vec3& x = mesh.position(VertexId(v));
   Vec3 d = Vec3::Zero();
@@ -351,6 +352,11 @@ std::string smoothing_move(const FoamMesh& mesh, Index v, double weight, Rewrite
     return "held in place";
   }
   if (!(d.squaredNorm() > 0)) return "already in place";
+  if (min_move > 0) {
+    double shortest2 = std::numeric_limits<double>::infinity();
+    for (VertexId w : mesh.vertex_neighbors(VertexId(v))) shortest2 = std::min(shortest2, (mesh.position(w) - x).squaredNorm());
+    if (d.squaredNorm() < min_move * min_move * shortest2) return "move too small";
+  }
   out = Rewrite{};
   out.moves.push_back({v, x + d});
   return {};

@@ -61,10 +61,12 @@ std::string flip_edge(FoamMesh& mesh, Index a, Index b, const RewriteRules& rule
 /// Move a free vertex part of the way to the centroid of its neighbours, tangentially (manifold
 /// vertices: in the tangent plane; Plateau-border vertices: along the border). Quad and constrained
 /// vertices stay.
-std::string smooth_vertex(FoamMesh& mesh, Index v, double weight, const RewriteRules& rules, FaceGrid* grid);
+std::string smooth_vertex(FoamMesh& mesh, Index v, double weight, const RewriteRules& rules, FaceGrid* grid,
+                          double min_move = 0.0);
 /// The move smooth_vertex() makes, without checking or making it: `out` becomes the rewrite that
-/// moves v ("" then), or the reason there is none is returned (reads the mesh only).
-std::string smoothing_move(const FoamMesh& mesh, Index v, double weight, Rewrite& out);
+/// moves v ("" then), or the reason there is none is returned (reads the mesh only). A move
+/// shorter than `min_move` × v's shortest edge is none.
+std::string smoothing_move(const FoamMesh& mesh, Index v, double weight, Rewrite& out, double min_move = 0.0);
 
 /// Moves free vertex v all the way to its neighbours' centroid, tangentially (a film vertex in the
 /// film's tangent plane, a border vertex along its border), for an edge too short to keep that

@@ -242,7 +242,7 @@ void smooth_poor_vertices(FoamMesh& mesh, const std::vector<std::uint8_t>& poor,
   if (to_smooth < kLevelsFrom || 16 * to_smooth < static_cast<std::ptrdiff_t>(nv)) {
     for (Index v = 0; v < nv; ++v) {
       if (!free_vertex(mesh, v) || !still_poor(v)) continue;
-      if (smooth_vertex(mesh, v, s.smoothing_weight, rules_at(v), &grid).empty()) note_move(v);
+      if (smooth_vertex(mesh, v, s.smoothing_weight, rules_at(v), &grid, s.smoothing_min_move).empty()) note_move(v);
     }
     return;
   }
@@ -289,7 +289,7 @@ void smooth_poor_vertices(FoamMesh& mesh, const std::vector<std::uint8_t>& poor,
     p = Plan{};
     p.asked = still_poor(v);
     if (!p.asked) return;
-    p.movable = smoothing_move(mesh, v, s.smoothing_weight, p.move).empty();
+    p.movable = smoothing_move(mesh, v, s.smoothing_weight, p.move, s.smoothing_min_move).empty();
     p.footprint = move_footprint(mesh, v, p.movable ? p.move.moves[0].second : mesh.position(VertexId(v)));
     p.passes = p.movable && check_rewrite(mesh, p.move, rules_at(v), &grid).empty();
   };

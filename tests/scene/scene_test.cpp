@@ -207,6 +207,8 @@ TEST(SceneParse, RangesAreChecked) {
             std::string::npos);
   EXPECT_NE(parse_error(base, {"flow.volume_solver=lu"}).find("flow.volume_solver: unknown solver 'lu'; expected auto, direct or iterative"),
             std::string::npos);
+  EXPECT_NE(parse_error(base, {"tracker.smoothing_min_move=-0.1"}).find("tracker.smoothing_min_move: must be in [0, 1]"),
+            std::string::npos);
   EXPECT_NE(parse_error(base, {"flow.stability_bound=exact"})
                 .find("flow.stability_bound: unknown bound 'exact'; expected gershgorin or triangles"),
             std::string::npos);
@@ -278,6 +280,10 @@ TEST(SceneJson, RoundTrips) {
     EXPECT_EQ(scene_to_json(a)["flow"]["stability_bound"], bound);
   }
   EXPECT_EQ(parse(kDouble, {"flow.stability_bound=triangles"}).flow.stability_bound, StabilityBound::Triangles);
+  EXPECT_EQ(parse(kDouble).tracker.smoothing_min_move, 0.003);
+  const Scene every_move = parse(kDouble, {"tracker.smoothing_min_move=0"});
+  EXPECT_EQ(every_move.tracker.smoothing_min_move, 0.0);
+  EXPECT_EQ(parse(scene_to_json(every_move).dump()).tracker.smoothing_min_move, 0.0);
   EXPECT_EQ(parse(kDouble).flow.volume_solver, VolumeSolver::Auto);
   EXPECT_EQ(parse(kDouble, {"flow.volume_solver=direct"}).flow.volume_solver, VolumeSolver::Direct);
 }

@@ -611,7 +611,7 @@ TEST(Track, SmoothingGivesTheOneByOneResultOnAnyThreadCount) {
     for (Index v = 0; v < one_by_one.vertex_slots(); ++v) {
       if (one_by_one.constrained(VertexId(v))) continue;
       if (!(changed[static_cast<std::size_t>(v)] ? poor_at(one_by_one, v) : poor[static_cast<std::size_t>(v)] != 0)) continue;
-      if (!smooth_vertex(one_by_one, v, ts.smoothing_weight, rules, &grid).empty()) continue;
+      if (!smooth_vertex(one_by_one, v, ts.smoothing_weight, rules, &grid, ts.smoothing_min_move).empty()) continue;
       ++moved;
       for (Index f : one_by_one.vertex_faces(VertexId(v))) {
         for (Index w : one_by_one.tri(FaceId(f))) changed[static_cast<std::size_t>(w)] = 1;
@@ -635,4 +635,31 @@ TEST(Track, SmoothingGivesTheOneByOneResultOnAnyThreadCount) {
   // fewer.
   EXPECT_GT(triangles_with_angle_below(start, 35), 300);
   EXPECT_LT(triangles_with_angle_below(one_by_one, 35), 2 * triangles_with_angle_below(start, 35) / 3);
+}
+
+TEST(Smooth, MovesShorterThanTheThresholdAreLeft) {
+  // A flat 6 × 6 grid film (spacing 1/6) with one inner vertex pushed along the film: its smoothing
+  // move is half the push back. At the default threshold, 0.3 % of its shortest edge, a push of
+  // 0.1 % of the spacing is left alone (a move of 0.05 %) and one of 10 % is made; with no
+  // threshold both are.
+  const TrackerSettings defaults;
+  const double spacing = 1.0 / 6;
+  for (const double push : {0.001, 0.1}) {
+    FoamMesh m;
+    fixtures::add_sheet(m, 6, 1.0, 0.0, 0, 1);
+    const Index v = 3 * 7 + 3;  // the middle vertex
+    m.position(VertexId(v)) += Vec3(push * spacing, 0, 0);
+    const Vec3 start = m.position(VertexId(v));
+    Rewrite r;
+    const std::string why = smoothing_move(m, v, defaults.smoothing_weight, r, defaults.smoothing_min_move);
+    if (push < 0.003) {
+      EXPECT_EQ(why, "move too small");
+    } else {
+      ASSERT_EQ(why, "");
+      EXPECT_NEAR((r.moves[0].second - start).norm(), 0.5 * push * spacing, 1e-12);
+    }
+    Rewrite all;
+    ASSERT_EQ(smoothing_move(m, v, defaults.smoothing_weight, all, 0.0), "") << push;
+    EXPECT_NEAR((all.moves[0].second - start).norm(), 0.5 * push * spacing, 1e-12);
+  }
 }
