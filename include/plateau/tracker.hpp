@@ -40,10 +40,10 @@ struct TrackerSettings {
   double smoothing_weight = 0.5;  ///< fraction of the tangential move to the neighbour centroid
   double smoothing_angle_deg = 35;  ///< smooth vertices with an incident angle below this
   /// Leave a vertex in place whose smoothing move would be shorter than this × its shortest edge
-  /// (0 = make every move): most moves of a steady foam are under 1 % of that edge, each costing a
-  /// full clearance check (at 1 % the smallest triangles of six_bubbles get worse, and its steps
-  /// need sub-steps twice as often).
-  double smoothing_min_move = 0.003;
+  /// (0 = make every move). Most moves of a steady foam are under 1 % of that edge, each costing a
+  /// full clearance check: 0.003 makes the lattice's and cube_frame's trackers about a tenth and
+  /// two fifths faster, but the 5 × 5 × 5 lattice relaxes more slowly with it (see the README).
+  double smoothing_min_move = 0.0;
   bool check_clearance = true;    ///< refuse rewrites whose new faces would cross other faces
   // Topology changes (merging, pinch-off, bursts, T1); parameters absolute, 0 = default.
   bool topology_changes = true;

@@ -280,10 +280,10 @@ TEST(SceneJson, RoundTrips) {
     EXPECT_EQ(scene_to_json(a)["flow"]["stability_bound"], bound);
   }
   EXPECT_EQ(parse(kDouble, {"flow.stability_bound=triangles"}).flow.stability_bound, StabilityBound::Triangles);
-  EXPECT_EQ(parse(kDouble).tracker.smoothing_min_move, 0.003);
-  const Scene every_move = parse(kDouble, {"tracker.smoothing_min_move=0"});
-  EXPECT_EQ(every_move.tracker.smoothing_min_move, 0.0);
-  EXPECT_EQ(parse(scene_to_json(every_move).dump()).tracker.smoothing_min_move, 0.0);
+  EXPECT_EQ(parse(kDouble).tracker.smoothing_min_move, 0.0);
+  const Scene floored = parse(kDouble, {"tracker.smoothing_min_move=0.003"});
+  EXPECT_EQ(floored.tracker.smoothing_min_move, 0.003);
+  EXPECT_EQ(parse(scene_to_json(floored).dump()).tracker.smoothing_min_move, 0.003);
   EXPECT_EQ(parse(kDouble).flow.volume_solver, VolumeSolver::Auto);
   EXPECT_EQ(parse(kDouble, {"flow.volume_solver=direct"}).flow.volume_solver, VolumeSolver::Direct);
 }

@@ -639,10 +639,11 @@ TEST(Track, SmoothingGivesTheOneByOneResultOnAnyThreadCount) {
 
 TEST(Smooth, MovesShorterThanTheThresholdAreLeft) {
   // A flat 6 × 6 grid film (spacing 1/6) with one inner vertex pushed along the film: its smoothing
-  // move is half the push back. At the default threshold, 0.3 % of its shortest edge, a push of
-  // 0.1 % of the spacing is left alone (a move of 0.05 %) and one of 10 % is made; with no
-  // threshold both are.
+  // move is half the push back. At a threshold of 0.3 % of its shortest edge, a push of 0.1 % of
+  // the spacing is left alone (a move of 0.05 %) and one of 10 % is made; with none (the default)
+  // both are.
   const TrackerSettings defaults;
+  const double floor = 0.003;
   const double spacing = 1.0 / 6;
   for (const double push : {0.001, 0.1}) {
     FoamMesh m;
@@ -651,15 +652,15 @@ TEST(Smooth, MovesShorterThanTheThresholdAreLeft) {
     m.position(VertexId(v)) += Vec3(push * spacing, 0, 0);
     const Vec3 start = m.position(VertexId(v));
     Rewrite r;
-    const std::string why = smoothing_move(m, v, defaults.smoothing_weight, r, defaults.smoothing_min_move);
-    if (push < 0.003) {
+    const std::string why = smoothing_move(m, v, defaults.smoothing_weight, r, floor);
+    if (push < floor) {
       EXPECT_EQ(why, "move too small");
     } else {
       ASSERT_EQ(why, "");
       EXPECT_NEAR((r.moves[0].second - start).norm(), 0.5 * push * spacing, 1e-12);
     }
     Rewrite all;
-    ASSERT_EQ(smoothing_move(m, v, defaults.smoothing_weight, all, 0.0), "") << push;
+    ASSERT_EQ(smoothing_move(m, v, defaults.smoothing_weight, all, defaults.smoothing_min_move), "") << push;
     EXPECT_NEAR((all.moves[0].second - start).norm(), 0.5 * push * spacing, 1e-12);
   }
 }
