@@ -7,10 +7,12 @@
 #include <charconv>
 #include <cmath>
 #include <fstream>
+#include <initializer_list>
 #include <limits>
 #include <random>
 #include <set>
 #include <sstream>
+#include <utility>
 
 #include "plateau/error.hpp"
 #include "plateau/generators.hpp"
@@ -106,6 +108,27 @@ std::string kind_of(const json& v) {
 }
 
 /// Reads typed values out of a JSON tree, naming the offending key by its dotted path.
+/// The scene-file names of an enumeration's values, in the order the error message lists them.
+template <class E>
+using NameTable = std::initializer_list<std::pair<const char*, E>>;
+
+constexpr NameTable<JunctionRule> kJunctionRules = {{"constraint_gradient", JunctionRule::ConstraintGradient},
+                                                    {"least_squares", JunctionRule::LeastSquares},
+                                                    {"average", JunctionRule::NeighborAverage}};
+constexpr NameTable<VolumeSolver> kVolumeSolvers = {
+    {"auto", VolumeSolver::Auto}, {"direct", VolumeSolver::Direct}, {"iterative", VolumeSolver::Iterative}};
+constexpr NameTable<StabilityBound> kStabilityBounds = {{"gershgorin", StabilityBound::Gershgorin},
+                                                        {"triangles", StabilityBound::Triangles}};
+
+/// The scene-file name of value e (the table's first name if e is not in it).
+template <class E>
+const char* name_of(NameTable<E> table, E e) {
+  for (const auto& [name, value] : table) {
+    if (value == e) return name;
+  }
+  return table.begin()->first;
+}
+
 class Parser {
  public:
   explicit Parser(std::string origin) : origin_(std::move(origin)) {}
@@ -195,6 +218,20 @@ class Parser {
   std::string string(const json& v, const std::string& path) const {
     if (!v.is_string()) fail(path, "expected a string, got " + kind_of(v));
     return v.get<std::string>();
+  }
+
+  /// One of the table's names; else "unknown <noun> '<value>'; expected a, b or c".
+  template <class E>
+  E choice(const json& v, const std::string& path, const std::string& noun, NameTable<E> table) const {
+    const std::string s = string(v, path);
+    std::string expected;
+    std::size_t k = 0;
+    for (const auto& [name, value] : table) {
+      if (s == name) return value;
+      expected += (k == 0 ? "" : k + 1 == table.size() ? " or " : ", ") + std::string(name);
+      ++k;
+    }
+    fail(path, "unknown " + noun + " '" + s + "'; expected " + expected);
   }
 
   Vec3 vec3(const json& v, const std::string& path) const {
@@ -308,43 +345,14 @@ void parse_flow(const Parser& p, const json& f, FlowSettings& s) {
     s.volume_iterations = p.small_int(f["volume_iterations"], "flow.volume_iterations", 1);
   if (f.contains("volume_tolerance"))
     s.volume_tolerance = p.above(f["volume_tolerance"], "flow.volume_tolerance", 0);
-  if (f.contains("junction_rule")) {
-    const std::string r = p.string(f["junction_rule"], "flow.junction_rule");
-    if (r == "constraint_gradient") {
-      s.junction_rule = JunctionRule::ConstraintGradient;
-    } else if (r == "least_squares") {
-      s.junction_rule = JunctionRule::LeastSquares;
-    } else if (r == "average") {
-      s.junction_rule = JunctionRule::NeighborAverage;
-    } else {
-      p.fail("flow.junction_rule",
-             "unknown rule '" + r + "'; expected constraint_gradient, least_squares or average");
-    }
-  }
-  if (f.contains("volume_solver")) {
-    const std::string v = p.string(f["volume_solver"], "flow.volume_solver");
-    if (v == "auto") {
-      s.volume_solver = VolumeSolver::Auto;
-    } else if (v == "direct") {
-      s.volume_solver = VolumeSolver::Direct;
-    } else if (v == "iterative") {
-      s.volume_solver = VolumeSolver::Iterative;
-    } else {
-      p.fail("flow.volume_solver", "unknown solver '" + v + "'; expected auto, direct or iterative");
-    }
-  }
+  if (f.contains("junction_rule"))
+    s.junction_rule = p.choice(f["junction_rule"], "flow.junction_rule", "rule", kJunctionRules);
+  if (f.contains("volume_solver"))
+    s.volume_solver = p.choice(f["volume_solver"], "flow.volume_solver", "solver", kVolumeSolvers);
   if (f.contains("cfl_safety"))
     s.cfl_safety = p.in_range(f["cfl_safety"], "flow.cfl_safety", 0, 1, true);
-  if (f.contains("stability_bound")) {
-    const std::string b = p.string(f["stability_bound"], "flow.stability_bound");
-    if (b == "gershgorin") {
-      s.stability_bound = StabilityBound::Gershgorin;
-    } else if (b == "triangles") {
-      s.stability_bound = StabilityBound::Triangles;
-    } else {
-      p.fail("flow.stability_bound", "unknown bound '" + b + "'; expected gershgorin or triangles");
-    }
-  }
+  if (f.contains("stability_bound"))
+    s.stability_bound = p.choice(f["stability_bound"], "flow.stability_bound", "bound", kStabilityBounds);
   if (f.contains("max_travel"))
     s.max_travel = p.in_range(f["max_travel"], "flow.max_travel", 0, 10, true);
   if (f.contains("max_travel_substeps"))
@@ -676,33 +684,6 @@ std::string scene_origin(const Scene& s) {
   return s.source.empty() ? "scene '" + s.name + "'" : s.source.string();
 }
 
-const char* junction_rule_name(JunctionRule r) {
-  switch (r) {
-    case JunctionRule::ConstraintGradient:
-      return "constraint_gradient";
-    case JunctionRule::LeastSquares:
-      return "least_squares";
-    case JunctionRule::NeighborAverage:
-      return "average";
-  }
-  return "constraint_gradient";
-}
-
-const char* stability_bound_name(StabilityBound b) {
-  return b == StabilityBound::Triangles ? "triangles" : "gershgorin";
-}
-
-const char* volume_solver_name(VolumeSolver v) {
-  switch (v) {
-    case VolumeSolver::Auto:
-      return "auto";
-    case VolumeSolver::Direct:
-      return "direct";
-    case VolumeSolver::Iterative:
-      return "iterative";
-  }
-  return "auto";
-}
 
 const char* format_name(PlyFormat f) {
   return f == PlyFormat::Ascii ? "ply_ascii" : "ply";
@@ -808,10 +789,10 @@ json scene_to_json(const Scene& s) {
                {"volume_correction", f.volume_correction},
                {"volume_iterations", f.volume_iterations},
                {"volume_tolerance", f.volume_tolerance},
-               {"junction_rule", junction_rule_name(f.junction_rule)},
-               {"volume_solver", volume_solver_name(f.volume_solver)},
+               {"junction_rule", name_of(kJunctionRules, f.junction_rule)},
+               {"volume_solver", name_of(kVolumeSolvers, f.volume_solver)},
                {"cfl_safety", f.cfl_safety},
-               {"stability_bound", stability_bound_name(f.stability_bound)},
+               {"stability_bound", name_of(kStabilityBounds, f.stability_bound)},
                {"max_travel", f.max_travel},
                {"max_travel_substeps", f.max_travel_substeps},
                {"adaptive_substeps", f.adaptive_substeps},

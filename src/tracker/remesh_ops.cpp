@@ -353,8 +353,13 @@ std::string smoothing_move(const FoamMesh& mesh, Index v, double weight, Rewrite
   }
   if (!(d.squaredNorm() > 0)) return "already in place";
   if (min_move > 0) {
+    // The shortest edge at v, from its faces' corners (no neighbour list to build).
     double shortest2 = std::numeric_limits<double>::infinity();
-    for (VertexId w : mesh.vertex_neighbors(VertexId(v))) shortest2 = std::min(shortest2, (mesh.position(w) - x).squaredNorm());
+    for (const Index f : mesh.vertex_faces(VertexId(v))) {
+      for (const Index w : mesh.tri(FaceId(f))) {
+        if (w != v) shortest2 = std::min(shortest2, (mesh.position(VertexId(w)) - x).squaredNorm());
+      }
+    }
     if (d.squaredNorm() < min_move * min_move * shortest2) return "move too small";
   }
   out = Rewrite{};
