@@ -240,8 +240,9 @@ StepReport flow_step(FoamMesh& mesh, const FlowSettings& s, const std::function<
   StepReport rep;
   // Forces and masses of the current state serve the step bounds and the first sub-step.
   const auto t_grad = Clock::now();
-  std::vector<Vec3> grad = area_gradient(mesh);
-  std::vector<double> mass = lumped_masses(mesh);
+  std::vector<Vec3> grad;
+  std::vector<double> mass;
+  area_gradient_and_masses(mesh, grad, mass);
   rep.timings.area_gradient += ms_since(t_grad);
   const auto t_start = Clock::now();
   // By triangles, tightened only as far as the step needs.
@@ -337,10 +338,7 @@ StepReport flow_step(FoamMesh& mesh, const FlowSettings& s, const std::function<
   rep.timings.other += ms_since(t_start);
   for (int sub = 0; sub < n; ++sub) {
     auto t0 = Clock::now();
-    if (sub > 0) {
-      grad = area_gradient(mesh);
-      mass = lumped_masses(mesh);
-    }
+    if (sub > 0) area_gradient_and_masses(mesh, grad, mass);
     rep.timings.area_gradient += ms_since(t0);
     t0 = Clock::now();
     const Index nv = mesh.vertex_slots();

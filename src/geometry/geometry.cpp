@@ -59,41 +59,12 @@ double total_area(const FoamMesh& mesh) {
   return total;
 }
 
-std::vector<Vec3> area_gradient(const FoamMesh& mesh) {
-  // Gather per vertex (no write conflicts, order of summation fixed by the adjacency list).
-  const Index nv = mesh.vertex_slots();
-  std::vector<Vec3> grad(static_cast<std::size_t>(nv), Vec3::Zero());
-  const auto pos = mesh.positions();
-  const auto tris = mesh.triangles();
-  tbb::parallel_for(tbb::blocked_range<Index>(0, nv, kParallelGrain), [&](const tbb::blocked_range<Index>& r) {
-    for (Index v = r.begin(); v < r.end(); ++v) {
-      if (!mesh.alive(VertexId(v))) continue;
-      Vec3 g = Vec3::Zero();
-      for (Index f : mesh.vertex_faces(VertexId(v))) {
-        const Tri& t = tris[static_cast<std::size_t>(f)];
-        const int k = t[0] == v ? 0 : (t[1] == v ? 1 : 2);
-        const Vec3& xi = pos[static_cast<std::size_t>(t[k])];
-        const Vec3& xj = pos[static_cast<std::size_t>(t[(k + 1) % 3])];
-        const Vec3& xk = pos[static_cast<std::size_t>(t[(k + 2) % 3])];
-        const Vec3 n = (xj - xi).cross(xk - xi);
-        const double len = n.norm();
-        if (len > 0) g += (n / (2.0 * len)).cross(xk - xj);
-      }
-      grad[static_cast<std::size_t>(v)] = g;
-    }
-  });
-  return grad;
-}
-
 namespace {
 
 /// The mixed Voronoi share of triangle (x0, x1, x2) belonging to corner 0 (Meyer et al.): the
-/// Voronoi area when the triangle is not obtuse, else half or a quarter of its area.
-double mixed_voronoi_share(const Vec3& x0, const Vec3& x1, const Vec3& x2) {
-  const Vec3 e1 = x1 - x0;
-  const Vec3 e2 = x2 - x0;
-  const Vec3 e12 = x2 - x1;
-  const double twice_area = e1.cross(e2).norm();
+/// Voronoi area when the triangle is not obtuse, else half or a quarter of its area. e1 = x1 - x0,
+/// e2 = x2 - x0, e12 = x2 - x1 and twice_area = |e1 × e2|.
+double mixed_voronoi_share(const Vec3& e1, const Vec3& e2, const Vec3& e12, double twice_area) {
   if (!(twice_area > 0)) return 0.0;
   const double area = 0.5 * twice_area;
   if (e1.dot(e2) < 0) return 0.5 * area;                        // obtuse at this corner
@@ -103,26 +74,61 @@ double mixed_voronoi_share(const Vec3& x0, const Vec3& x1, const Vec3& x2) {
   return (e2.squaredNorm() * cot1 + e1.squaredNorm() * cot2) / 8.0;
 }
 
-}  // namespace
-
-std::vector<double> lumped_masses(const FoamMesh& mesh) {
+/// Per live vertex, over its faces in the order of its face list: the area gradient (if `grad`)
+/// and the mixed Voronoi mass (if `mass`), from one cross product per face corner.
+void gather_gradient_and_mass(const FoamMesh& mesh, Vec3* grad, double* mass) {
   const Index nv = mesh.vertex_slots();
-  std::vector<double> m(static_cast<std::size_t>(nv), 0.0);
   const auto pos = mesh.positions();
   const auto tris = mesh.triangles();
   tbb::parallel_for(tbb::blocked_range<Index>(0, nv, kParallelGrain), [&](const tbb::blocked_range<Index>& r) {
     for (Index v = r.begin(); v < r.end(); ++v) {
-      if (!mesh.alive(VertexId(v))) continue;
-      double s = 0;
-      for (Index f : mesh.vertex_faces(VertexId(v))) {
-        const Tri& t = tris[f];
-        const int k = t[0] == v ? 0 : (t[1] == v ? 1 : 2);
-        s += mixed_voronoi_share(pos[t[k]], pos[t[(k + 1) % 3]], pos[t[(k + 2) % 3]]);
+      const auto i = static_cast<std::size_t>(v);
+      if (!mesh.alive(VertexId(v))) {
+        if (grad != nullptr) grad[i] = Vec3::Zero();
+        if (mass != nullptr) mass[i] = 0.0;
+        continue;
       }
-      m[v] = s;
+      Vec3 g = Vec3::Zero();
+      double m = 0;
+      for (Index f : mesh.vertex_faces(VertexId(v))) {
+        const Tri& t = tris[static_cast<std::size_t>(f)];
+        const int k = t[0] == v ? 0 : (t[1] == v ? 1 : 2);
+        const Vec3& xi = pos[static_cast<std::size_t>(t[k])];
+        const Vec3& xj = pos[static_cast<std::size_t>(t[(k + 1) % 3])];
+        const Vec3& xk = pos[static_cast<std::size_t>(t[(k + 2) % 3])];
+        const Vec3 e1 = xj - xi;
+        const Vec3 e2 = xk - xi;
+        const Vec3 e12 = xk - xj;
+        const Vec3 n = e1.cross(e2);
+        const double len = n.norm();
+        if (grad != nullptr && len > 0) g += (n / (2.0 * len)).cross(e12);
+        if (mass != nullptr) m += mixed_voronoi_share(e1, e2, e12, len);
+      }
+      if (grad != nullptr) grad[i] = g;
+      if (mass != nullptr) mass[i] = m;
     }
   });
+}
+
+}  // namespace
+
+std::vector<Vec3> area_gradient(const FoamMesh& mesh) {
+  // Gather per vertex (no write conflicts, order of summation fixed by the adjacency list).
+  std::vector<Vec3> grad(static_cast<std::size_t>(mesh.vertex_slots()));
+  gather_gradient_and_mass(mesh, grad.data(), nullptr);
+  return grad;
+}
+
+std::vector<double> lumped_masses(const FoamMesh& mesh) {
+  std::vector<double> m(static_cast<std::size_t>(mesh.vertex_slots()));
+  gather_gradient_and_mass(mesh, nullptr, m.data());
   return m;
+}
+
+void area_gradient_and_masses(const FoamMesh& mesh, std::vector<Vec3>& grad, std::vector<double>& mass) {
+  grad.resize(static_cast<std::size_t>(mesh.vertex_slots()));
+  mass.resize(static_cast<std::size_t>(mesh.vertex_slots()));
+  gather_gradient_and_mass(mesh, grad.data(), mass.data());
 }
 
 std::vector<double> region_volumes(const FoamMesh& mesh) {
