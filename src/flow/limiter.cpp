@@ -251,7 +251,7 @@ bool star_clears(std::span<const Index> faces, std::span<const Tri> tris, Index 
   const Vec3 da = d[static_cast<std::size_t>(a)];
   // The other two corners of each face. In one closed fan each is a corner of exactly two of the
   // faces: that is asked first, before any geometry (it turns down the junctions' vertices).
-  std::array<Index, kMaxFaces> from{}, to{};
+  std::array<Index, kMaxFaces> from, to;  // the first k entries are written before any is read
   for (std::size_t i = 0; i < k; ++i) {
     const Tri& t = tris[static_cast<std::size_t>(faces[i])];
     const int c = t[0] == a ? 0 : (t[1] == a ? 1 : 2);
