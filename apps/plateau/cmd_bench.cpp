@@ -28,6 +28,8 @@ struct BenchArgs {
   std::optional<std::int64_t> max_vertices;
   std::optional<std::int64_t> max_cells;
   std::string scaling_point;  // hidden: measure one scaling point and print it as JSON
+  SceneSizes sizes = SceneSizes::Paper;
+  bool sizes_given = false;
 };
 
 void note(const std::string& line) {
@@ -54,6 +56,7 @@ void check_common(const BenchArgs& a) {
 
 void scaling_command(const BenchArgs& a) {
   if (!a.scenes.empty()) throw InputError("--scene: not used with --scaling");
+  if (a.sizes_given) throw InputError("--sizes: not used with --scaling");
   ScalingOptions o;
   if (a.max_vertices) o.max_vertices = *a.max_vertices;
   if (a.max_cells) o.max_cells = *a.max_cells;
@@ -84,25 +87,36 @@ void table_command(const BenchArgs& a) {
   if (names.empty()) {
     for (const PaperScene& p : paper_scenes()) names.emplace_back(p.name);
   }
-  std::vector<std::pair<Scene, std::string>> runs;
+  struct Run {
+    Scene scene;
+    std::string size;  // for the note: the size the scene was set to reach
+    std::optional<double> research_ms;
+  };
+  std::vector<Run> runs;
   for (const std::string& name : names) {
     if (const std::optional<PaperScene> p = find_paper_scene(name)) {
-      std::optional<Scene> s = load_paper_scene(*p);
+      std::optional<Scene> s = load_paper_scene(*p, a.sizes);
       if (!s) {
         note(name + ": skipped (no built-in scene '" + name + "' in this build)");
         continue;
       }
-      runs.emplace_back(std::move(*s), " (paper: " + std::to_string(p->vertices) + " vertices)");
+      const bool research = a.sizes == SceneSizes::Research;
+      runs.push_back({std::move(*s),
+                      research ? " (research run: " + std::to_string(p->research_vertices) + " vertices)"
+                               : " (paper: " + std::to_string(p->vertices) + " vertices)",
+                      research ? std::optional<double>(p->research_ms) : std::nullopt});
     } else {
-      runs.emplace_back(load_scene(name), "");
+      runs.push_back({load_scene(name), "", std::nullopt});
     }
   }
   std::vector<BenchResult> results;
-  for (const auto& [scene, paper] : runs) {
-    note(scene.name + ": mesh.resolution " + std::to_string(scene.mesh.resolution) + paper + ", " +
+  for (const Run& run : runs) {
+    const Scene& scene = run.scene;
+    note(scene.name + ": mesh.resolution " + std::to_string(scene.mesh.resolution) + run.size + ", " +
          std::to_string(o.warmup) + " warm-up and " + std::to_string(o.steps) + " timed steps");
     try {
       results.push_back(bench_scene(scene, o));
+      results.back().research_ms = run.research_ms;
     } catch (const SimulationError& e) {
       std::cerr << "plateau: error: simulation failed: " << e.what() << "\n";
       exit_code() = 1;
@@ -151,6 +165,18 @@ void register_bench_command(CLI::App& app) {
       "Scaling series: one bubble of 10k to 6.3M vertices, lattices of 125 to 4913 cells");
   cmd->add_option("--max-vertices", args->max_vertices, "--scaling: largest bubble (vertices)");
   cmd->add_option("--max-cells", args->max_cells, "--scaling: largest lattice (cells)");
+  cmd->add_option_function<std::string>(
+         "--sizes",
+         [args](const std::string& v) {
+           if (v != "paper" && v != "research") {
+             throw CLI::ValidationError("--sizes", "expected paper or research, got '" + v + "'");
+           }
+           args->sizes = v == "paper" ? SceneSizes::Paper : SceneSizes::Research;
+           args->sizes_given = true;
+         },
+         "Paper scenes at the paper's sizes (paper, the default) or at those of the research "
+         "implementation's runs, with its time per step and the speed-up over it (research)")
+      ->type_name("paper|research");
   cmd->add_option("--scaling-point", args->scaling_point)->group("");
   cmd->callback([args] { bench_command(*args); });
 }

@@ -38,13 +38,24 @@ std::optional<MeshCounts> generator_counts(const MeshSpec& spec);
 int resolution_for_vertices(const Scene& scene, std::int64_t target);
 
 // ---- the paper's timing scenes -------------------------------------------------------------
-/// A timing scene of the paper: a built-in scene name and the start-mesh size the paper reports.
+/// A timing scene of the paper: a built-in scene name, the start-mesh size the paper reports, and
+/// the size and time per step of the research implementation's own run of it (built and run on a
+/// 2-core machine like this project's, from its own scene files).
 struct PaperScene {
   std::string_view name;
-  std::int64_t vertices = 0;  ///< the paper's initial vertex count
-  std::int64_t faces = 0;     ///< the paper's initial face count
-  int regions = 0;            ///< the paper's region count (open and closed)
+  std::int64_t vertices = 0;           ///< the paper's initial vertex count
+  std::int64_t faces = 0;              ///< the paper's initial face count
+  int regions = 0;                     ///< the paper's region count (open and closed)
+  std::int64_t research_vertices = 0;  ///< vertices of the research implementation's run
+  double research_ms = 0;              ///< its time per step, ms
 };
+
+/// The mesh size a paper scene is timed at: the paper's (its Fig. 10 table), or that of the
+/// research implementation's run, whose time per step it is then compared with.
+enum class SceneSizes : std::uint8_t { Paper, Research };
+
+/// "paper" or "research".
+const char* sizes_name(SceneSizes s);
 
 /// The paper's six timing scenes in its order: cube_bubble, double_bubble, lattice, cube_frame,
 /// catenoid, six_bubbles.
@@ -54,8 +65,8 @@ std::span<const PaperScene> paper_scenes();
 std::optional<PaperScene> find_paper_scene(std::string_view name);
 
 /// The built-in scene `p.name` with mesh.resolution set by resolution_for_vertices() to reach
-/// p.vertices; nullopt when there is no built-in scene of that name.
-std::optional<Scene> load_paper_scene(const PaperScene& p);
+/// p.vertices (or p.research_vertices); nullopt when there is no built-in scene of that name.
+std::optional<Scene> load_paper_scene(const PaperScene& p, SceneSizes sizes = SceneSizes::Paper);
 
 // ---- timing a scene ------------------------------------------------------------------------
 /// How bench_scene() times a scene.
@@ -75,6 +86,8 @@ struct BenchResult {
   Index faces_end = 0;
   std::int64_t steps = 0;  ///< steps timed
   RunTimings timing_ms;    ///< medians over the timed steps
+  /// The research implementation's time per step, when the scene was timed at its size.
+  std::optional<double> research_ms;
 };
 
 /// Runs `scene` through the run driver for warmup + steps + 1 steps and returns the medians of
@@ -85,12 +98,13 @@ struct BenchResult {
 BenchResult bench_scene(const Scene& scene, const BenchOptions& options);
 
 /// The results as a text table: scene, vertices, faces, regions, steps, median ms per step and
-/// its parts (area gradient, volume correction, tracker, other).
+/// its parts (area gradient, volume correction, tracker, other); when any result has a research
+/// time, also that time and the speed-up over it (research ms / ms per step).
 std::string bench_table(std::span<const BenchResult> results);
 
 /// The results as a JSON list of objects with keys scene, vertices, faces, regions, steps,
 /// timing_ms {area_gradient, volume_correction, tracker, other, per_step}, and vertices_end,
-/// faces_end.
+/// faces_end; research_ms_per_step and speedup where the result has a research time.
 nlohmann::json bench_to_json(std::span<const BenchResult> results);
 
 // ---- scaling -------------------------------------------------------------------------------

@@ -101,14 +101,15 @@ Index live_regions(const FoamMesh& mesh) {
 
 namespace {
 
-// Initial sizes from the paper's Fig. 10 table.
+// Initial sizes from the paper's Fig. 10 table; then the size and time per step of the research
+// implementation's own run of each scene.
 constexpr std::array<PaperScene, 6> kPaperScenes = {{
-    {"cube_bubble", 1003, 2002, 2},
-    {"double_bubble", 1792, 3626, 3},
-    {"lattice", 6702, 16192, 126},
-    {"cube_frame", 2679, 5742, 8},
-    {"catenoid", 1346, 2688, 2},
-    {"six_bubbles", 4882, 9972, 7},
+    {"cube_bubble", 1003, 2002, 2, 900, 20.6},
+    {"double_bubble", 1792, 3626, 3, 2200, 36.8},
+    {"lattice", 6702, 16192, 126, 2700, 112.0},
+    {"cube_frame", 2679, 5742, 8, 2800, 259.0},
+    {"catenoid", 1346, 2688, 2, 940, 35.5},
+    {"six_bubbles", 4882, 9972, 7, 4882, 109.0},
 }};
 
 using bench_detail::fixed;
@@ -131,9 +132,14 @@ std::optional<PaperScene> find_paper_scene(std::string_view name) {
   return std::nullopt;
 }
 
-std::optional<Scene> load_paper_scene(const PaperScene& p) {
+const char* sizes_name(SceneSizes s) { return s == SceneSizes::Paper ? "paper" : "research"; }
+
+std::optional<Scene> load_paper_scene(const PaperScene& p, SceneSizes sizes) {
   std::optional<Scene> s = bench_detail::builtin_scene(p.name);
-  if (s) s->mesh.resolution = resolution_for_vertices(*s, p.vertices);
+  if (s) {
+    s->mesh.resolution =
+        resolution_for_vertices(*s, sizes == SceneSizes::Paper ? p.vertices : p.research_vertices);
+  }
   return s;
 }
 
@@ -161,8 +167,11 @@ std::string bench_table(std::span<const BenchResult> results) {
   for (const BenchResult& r : results) name_width = std::max(name_width, r.scene.size());
   const std::array<const char*, 9> heads = {"vertices",  "faces",    "regions", "steps", "ms/step",
                                             "area grad", "vol corr", "tracker", "other"};
+  const bool research = std::any_of(results.begin(), results.end(),
+                                    [](const BenchResult& r) { return r.research_ms.has_value(); });
   std::string out = pad_right("scene", name_width);
   for (const char* h : heads) out += "  " + pad_left(h, 9);
+  if (research) out += "  " + pad_left("research", 9) + "  " + pad_left("speed-up", 9);
   out += "\n";
   for (const BenchResult& r : results) {
     const RunTimings& t = r.timing_ms;
@@ -172,6 +181,11 @@ std::string bench_table(std::span<const BenchResult> results) {
           std::to_string(r.steps), fixed(t.per_step, 2), fixed(t.area_gradient, 2),
           fixed(t.volume_correction, 2), fixed(t.tracker, 2), fixed(t.other, 2)}) {
       out += "  " + pad_left(cell, 9);
+    }
+    if (research) {
+      const bool has = r.research_ms.has_value() && t.per_step > 0;
+      out += "  " + pad_left(r.research_ms ? fixed(*r.research_ms, 1) : "-", 9) + "  " +
+             pad_left(has ? fixed(*r.research_ms / t.per_step, 1) + "x" : "-", 9);
     }
     out += "\n";
   }
@@ -195,6 +209,10 @@ json bench_to_json(std::span<const BenchResult> results) {
                       {"per_step", t.per_step}}},
                     {"vertices_end", r.vertices_end},
                     {"faces_end", r.faces_end}});
+    if (r.research_ms) {
+      list.back()["research_ms_per_step"] = *r.research_ms;
+      if (t.per_step > 0) list.back()["speedup"] = *r.research_ms / t.per_step;
+    }
   }
   return list;
 }

@@ -13,7 +13,7 @@
 namespace plateau {
 namespace {
 
-TEST(BenchAcceptance, PaperScenesReachThePaperSizes) {
+TEST(BenchAcceptance, PaperScenesReachThePaperAndResearchSizes) {
   const auto vertices_at = [](Scene s, int resolution) -> std::optional<std::int64_t> {
     s.mesh.resolution = resolution;
     try {
@@ -22,24 +22,28 @@ TEST(BenchAcceptance, PaperScenesReachThePaperSizes) {
       return std::nullopt;  // a resolution the generator rejects
     }
   };
-  for (const PaperScene& p : paper_scenes()) {
-    const std::optional<Scene> s = load_paper_scene(p);
-    if (!s) continue;  // a built-in scene this build does not have
-    const int r = s->mesh.resolution;
-    const std::optional<std::int64_t> n = vertices_at(*s, r);
-    ASSERT_TRUE(n.has_value()) << p.name;
-    const std::int64_t error = std::abs(*n - p.vertices);
-    // Uniform grids cannot hit every count, but the next accepted resolution on either side
-    // (within two) comes no closer.
-    for (const int dir : {-1, 1}) {
-      for (int other = r + dir; other >= 1 && std::abs(other - r) <= 2; other += dir) {
-        const std::optional<std::int64_t> m = vertices_at(*s, other);
-        if (!m) continue;
-        EXPECT_LE(error, std::abs(*m - p.vertices)) << p.name << " " << other;
-        break;
+  for (const SceneSizes sizes : {SceneSizes::Paper, SceneSizes::Research}) {
+    for (const PaperScene& p : paper_scenes()) {
+      const std::optional<Scene> s = load_paper_scene(p, sizes);
+      if (!s) continue;  // a built-in scene this build does not have
+      const std::int64_t target = sizes == SceneSizes::Paper ? p.vertices : p.research_vertices;
+      const std::string what = std::string(p.name) + " (" + sizes_name(sizes) + ")";
+      const int r = s->mesh.resolution;
+      const std::optional<std::int64_t> n = vertices_at(*s, r);
+      ASSERT_TRUE(n.has_value()) << what;
+      const std::int64_t error = std::abs(*n - target);
+      // Uniform grids cannot hit every count, but the next accepted resolution on either side
+      // (within two) comes no closer.
+      for (const int dir : {-1, 1}) {
+        for (int other = r + dir; other >= 1 && std::abs(other - r) <= 2; other += dir) {
+          const std::optional<std::int64_t> m = vertices_at(*s, other);
+          if (!m) continue;
+          EXPECT_LE(error, std::abs(*m - target)) << what << " " << other;
+          break;
+        }
       }
+      EXPECT_LT(error, target / 5) << what << " at resolution " << r;
     }
-    EXPECT_LT(error, p.vertices / 5) << p.name << " at resolution " << r;
   }
 }
 

@@ -137,6 +137,47 @@ TEST(BenchSizes, PaperSceneList) {
   EXPECT_EQ(paper_scenes()[5].name, "six_bubbles");
   EXPECT_EQ(find_paper_scene("lattice")->vertices, 6702);
   EXPECT_FALSE(find_paper_scene("twisted_wire"));
+  // The research implementation's runs: their sizes and times per step.
+  EXPECT_EQ(find_paper_scene("lattice")->research_vertices, 2700);
+  EXPECT_DOUBLE_EQ(find_paper_scene("lattice")->research_ms, 112.0);
+  EXPECT_EQ(find_paper_scene("six_bubbles")->research_vertices, 4882);
+  EXPECT_DOUBLE_EQ(find_paper_scene("cube_frame")->research_ms, 259.0);
+  EXPECT_STREQ(sizes_name(SceneSizes::Paper), "paper");
+  EXPECT_STREQ(sizes_name(SceneSizes::Research), "research");
+}
+
+TEST(BenchSizes, ResearchSizesAreTheResearchRunsVertexCounts) {
+  // cube_bubble: 6 n² + 2 vertices at resolution n; 866 (n = 12) is nearest the research run's
+  // 900, 1016 (n = 13) the paper's 1003.
+  const PaperScene cube = *find_paper_scene("cube_bubble");
+  const std::optional<Scene> paper = load_paper_scene(cube);
+  const std::optional<Scene> research = load_paper_scene(cube, SceneSizes::Research);
+  ASSERT_TRUE(paper && research);
+  EXPECT_EQ(paper->mesh.resolution, 13);
+  EXPECT_EQ(research->mesh.resolution, 12);
+  EXPECT_EQ(build_scene(*research).mesh.num_vertices(), 866);
+}
+
+TEST(BenchSizes, TableAndJsonCarryTheResearchTimeWhereThereIsOne) {
+  BenchResult timed;
+  timed.scene = "cube_bubble";
+  timed.timing_ms.per_step = 2.0;
+  timed.research_ms = 20.6;
+  BenchResult other;
+  other.scene = "twisted_wire";
+  other.timing_ms.per_step = 1.0;
+  const std::vector<BenchResult> both = {timed, other};
+  const std::string table = bench_table(both);
+  EXPECT_NE(table.find("research"), std::string::npos) << table;
+  EXPECT_NE(table.find("speed-up"), std::string::npos) << table;
+  EXPECT_NE(table.find("10.3x"), std::string::npos) << table;  // 20.6 / 2.0
+  const nlohmann::json j = bench_to_json(both);
+  EXPECT_DOUBLE_EQ(j[0].at("research_ms_per_step").get<double>(), 20.6);
+  EXPECT_DOUBLE_EQ(j[0].at("speedup").get<double>(), 10.3);
+  EXPECT_FALSE(j[1].contains("speedup"));
+  // Without research times the table is as before.
+  const std::vector<BenchResult> plain = {other};
+  EXPECT_EQ(bench_table(plain).find("research"), std::string::npos);
 }
 
 TEST(BenchSizes, ScalingSeries) {

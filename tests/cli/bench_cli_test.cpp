@@ -107,6 +107,19 @@ TEST(BenchCli, TableHasARowPerScene) {
   EXPECT_EQ(vertices, 817);  // the shipped scene's 16 rings
 }
 
+TEST(BenchCli, ResearchSizesCompareWithTheResearchRun) {
+  plateau::testing::TempDir dir("plateau_bench_cli");
+  const Output r = bench(dir, "--sizes research --scene catenoid --warmup 0 --steps 1 --json");
+  ASSERT_EQ(r.code, 0) << r.err;
+  const json j = json::parse(r.out);
+  ASSERT_EQ(j.size(), 1u);
+  // 910 vertices (65 segments × 14 rings) are nearest the research run's 940.
+  EXPECT_EQ(j[0].at("vertices"), 910);
+  EXPECT_DOUBLE_EQ(j[0].at("research_ms_per_step").get<double>(), 35.5);
+  EXPECT_NEAR(j[0].at("speedup").get<double>(), 35.5 / j[0].at("timing_ms").at("per_step").get<double>(), 1e-9);
+  EXPECT_NE(r.err.find("(research run: 940 vertices)"), std::string::npos) << r.err;
+}
+
 TEST(BenchCli, ScalingMeasuresEachSizeInItsOwnProcess) {
   plateau::testing::TempDir dir("plateau_bench_cli");
   const Output r =
@@ -161,6 +174,8 @@ TEST(BenchCli, BadOptionsExitWith2AndNameTheOption) {
       {"--scaling --max-vertices 0", "--max-vertices"},
       {"--scaling --max-cells -5", "--max-cells"},
       {"--scaling-point bubble:zero", "--scaling-point"},
+      {"--sizes big", "--sizes"},
+      {"--scaling --sizes research", "--sizes"},
       {"--no-such-option", "--no-such-option"},
   };
   for (const auto& [args, named] : cases) {
