@@ -8,7 +8,6 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
-#include <array>
 #include <functional>
 #include <map>
 #include <numbers>
@@ -181,28 +180,12 @@ std::string cut_loop(FoamMesh& mesh, const Loop& loop, const PinchSettings& s,
 struct NeighborTable {
   std::vector<std::size_t> start;
   std::vector<Index> list;
-  std::vector<double> length;  ///< |x_v - x_w| for each entry w of v's list
   NeighborTable(const FoamMesh& mesh, const EdgeList* edges) {
     if (edges != nullptr) {
       from_edges(mesh, *edges);
     } else {
       rebuild(mesh);
     }
-  }
-  /// The lengths of the listed edges, each worked out as the search would (so its sums are the
-  /// same).
-  void measure(const FoamMesh& mesh) {
-    const auto pos = mesh.positions();
-    length.resize(list.size());
-    const auto nv = static_cast<Index>(start.size()) - 1;
-    tbb::parallel_for(tbb::blocked_range<Index>(0, nv, kParallelGrain), [&](const tbb::blocked_range<Index>& r) {
-      for (Index v = r.begin(); v < r.end(); ++v) {
-        const auto k = static_cast<std::size_t>(v);
-        for (std::size_t e = start[k]; e < start[k + 1]; ++e) {
-          length[e] = (pos[k] - pos[static_cast<std::size_t>(list[e])]).norm();
-        }
-      }
-    });
   }
   /// From the sorted edge list: each edge (v0, v1) is written to both ends, in list order, which
   /// puts every run in ascending order (a vertex's lower neighbours come from edges before its
@@ -220,7 +203,6 @@ struct NeighborTable {
       list[next[static_cast<std::size_t>(a)]++] = b;
       list[next[static_cast<std::size_t>(b)]++] = a;
     }
-    measure(mesh);
   }
   void rebuild(const FoamMesh& mesh) {
     const Index nv = mesh.vertex_slots();
@@ -259,16 +241,10 @@ struct NeighborTable {
         std::sort(first, out);
       }
     });
-    measure(mesh);
   }
   [[nodiscard]] std::span<const Index> of(Index v) const {
     const auto k = static_cast<std::size_t>(v);
     return {list.data() + start[k], start[k + 1] - start[k]};
-  }
-  /// The lengths of the edges to of(v), entry by entry.
-  [[nodiscard]] std::span<const double> lengths_of(Index v) const {
-    const auto k = static_cast<std::size_t>(v);
-    return {length.data() + start[k], start[k + 1] - start[k]};
   }
 };
 
@@ -292,83 +268,50 @@ std::vector<FaceLabels> film_pairs(const FoamMesh& mesh) {
 
 /// The candidate waists through a: chordless cycles a-b-c (not a triangle) and a-b-c-d of free
 /// vertices of a's film whose other vertices all have higher indices, shorter than `cut_length`.
-/// near_a and near_b are stamps (one slot per vertex, never holding a before the call); near_len
-/// holds, beside near_a, the length of the edge from a.
+/// near_a and near_b are stamps (one slot per vertex, never holding a before the call).
 void waists_through(const FoamMesh& mesh, const NeighborTable& neighbors, const std::vector<FaceLabels>& sheet,
                     Index a, double cut_length, std::vector<Index>& near_a, std::vector<Index>& near_b,
-                    std::vector<double>& near_len, std::vector<Loop>& loops) {
+                    std::vector<Loop>& loops) {
   loops.clear();
   if (a >= static_cast<Index>(sheet.size()) || sheet[a].front < 0) return;
   const FaceLabels pair = sheet[a];
   const auto usable = [&](Index v) { return sheet[v] == pair; };
   const auto len = [&](Index u, Index v) { return (mesh.position(VertexId(u)) - mesh.position(VertexId(v))).norm(); };
-  const std::span<const Index> around_a = neighbors.of(a);
-  const std::span<const double> from_a = neighbors.lengths_of(a);
-  for (std::size_t i = 0; i < around_a.size(); ++i) {
-    near_a[around_a[i]] = a;
-    near_len[around_a[i]] = from_a[i];
-  }
-  for (std::size_t ib = 0; ib < around_a.size(); ++ib) {
-    const Index b = around_a[ib];
+  for (const Index w : neighbors.of(a)) near_a[w] = a;
+  for (const Index b : neighbors.of(a)) {
     if (b <= a || !usable(b)) continue;
-    const double ab = from_a[ib];
+    const double ab = len(a, b);
     if (ab >= cut_length) continue;
     bool b_marked = false;
-    // The third corners of the faces on a-b, found when first asked.
-    std::array<Index, 8> apex{};
-    std::size_t apexes = 0;
-    bool apex_found = false;
-    bool apex_overflow = false;
-    const std::span<const Index> around_b = neighbors.of(b);
-    const std::span<const double> from_b = neighbors.lengths_of(b);
-    for (std::size_t ic = 0; ic < around_b.size(); ++ic) {
-      const Index c = around_b[ic];
+    for (const Index c : neighbors.of(b)) {
       if (c <= a || c == b || !usable(c)) continue;
-      const double bc = from_b[ic];
+      const double bc = len(b, c);
       if (bc + ab >= cut_length) continue;
       // However the loop closes, the way back from c to a is at least as long as the segment
       // (the margin covers rounding): past the cut length here, no waist through a-b-c exists.
-      const bool c_near = near_a[c] == a;
-      const double ca = c_near ? near_len[c] : len(c, a);
+      const double ca = len(c, a);
       if (ab + bc + (1.0 - 1e-12) * ca >= cut_length) continue;
-      if (c_near) {
-        if (!apex_found) {
-          apex_found = true;
-          for (FaceId f : mesh.edge_faces(VertexId(a), VertexId(b))) {
-            const Tri& t = mesh.tri(f);
-            for (const Index x : t) {
-              if (x == a || x == b) continue;
-              if (apexes < apex.size()) apex[apexes++] = x;
-              else apex_overflow = true;
-            }
-          }
-        }
-        bool is_face = std::find(apex.begin(), apex.begin() + static_cast<std::ptrdiff_t>(apexes), c) !=
-                       apex.begin() + static_cast<std::ptrdiff_t>(apexes);
-        if (!is_face && apex_overflow) {
-          for (FaceId f : mesh.edge_faces(VertexId(a), VertexId(b))) {
-            const Tri& t = mesh.tri(f);
-            is_face = is_face || t[0] == c || t[1] == c || t[2] == c;
-          }
+      if (near_a[c] == a) {
+        bool is_face = false;
+        for (FaceId f : mesh.edge_faces(VertexId(a), VertexId(b))) {
+          const Tri& t = mesh.tri(f);
+          is_face = is_face || t[0] == c || t[1] == c || t[2] == c;
         }
         if (!is_face && b < c && ab + bc + ca < cut_length) loops.push_back({a, b, c});
         continue;
       }
-      const std::span<const Index> around_c = neighbors.of(c);
-      const std::span<const double> from_c = neighbors.lengths_of(c);
-      for (std::size_t id = 0; id < around_c.size(); ++id) {
-        const Index d = around_c[id];
+      for (const Index d : neighbors.of(c)) {
         if (d <= a || d == b || b > d || near_a[d] != a) continue;
         // The perimeter's partial sums only grow (rounding is monotone): past the cut length
         // after three edges, the fourth cannot bring it back.
-        const double cd = from_c[id];
+        const double cd = len(c, d);
         if (ab + bc + cd >= cut_length) continue;
         if (!b_marked) {
-          for (const Index w : around_b) near_b[w] = b;
+          for (const Index w : neighbors.of(b)) near_b[w] = b;
           b_marked = true;
         }
         if (near_b[d] == b || !usable(d)) continue;
-        if (ab + bc + cd + near_len[d] < cut_length) loops.push_back({a, b, c, d});
+        if (ab + bc + cd + len(d, a) < cut_length) loops.push_back({a, b, c, d});
       }
     }
   }
@@ -385,7 +328,6 @@ Waists all_waists(const FoamMesh& mesh, const NeighborTable& neighbors, const st
   std::vector<Waists> found(static_cast<std::size_t>(blocks));
   struct Scratch {
     std::vector<Index> near_a, near_b;
-    std::vector<double> near_len;
     std::vector<Loop> loops;
   };
   tbb::enumerable_thread_specific<Scratch> scratch;
@@ -394,11 +336,10 @@ Waists all_waists(const FoamMesh& mesh, const NeighborTable& neighbors, const st
     if (sc.near_a.size() != static_cast<std::size_t>(nv)) {
       sc.near_a.assign(static_cast<std::size_t>(nv), -1);
       sc.near_b.assign(static_cast<std::size_t>(nv), -1);
-      sc.near_len.assign(static_cast<std::size_t>(nv), 0.0);
     }
     const Index end = std::min(nv, (blk + 1) * kWaistBlock);
     for (Index a = blk * kWaistBlock; a < end; ++a) {
-      waists_through(mesh, neighbors, sheet, a, cut_length, sc.near_a, sc.near_b, sc.near_len, sc.loops);
+      waists_through(mesh, neighbors, sheet, a, cut_length, sc.near_a, sc.near_b, sc.loops);
       if (!sc.loops.empty()) found[static_cast<std::size_t>(blk)].emplace_back(a, sc.loops);
     }
   });
@@ -424,7 +365,6 @@ PinchReport pinch_necks(FoamMesh& mesh, const PinchSettings& s, const RewriteRul
   std::size_t next_found = 0;
   bool cut_any = false;
   std::vector<Index> near_a, near_b;
-  std::vector<double> near_len;
   std::vector<Loop> loops;
   for (Index a = 0; a < mesh.vertex_slots(); ++a) {
     if (!cut_any) {
@@ -432,7 +372,7 @@ PinchReport pinch_necks(FoamMesh& mesh, const PinchSettings& s, const RewriteRul
       if (found[next_found].first != a) continue;
       loops = found[next_found++].second;
     } else {
-      waists_through(mesh, neighbors, sheet, a, s.cut_length, near_a, near_b, near_len, loops);
+      waists_through(mesh, neighbors, sheet, a, s.cut_length, near_a, near_b, loops);
     }
     if (loops.empty()) continue;
     const FaceLabels pair = sheet[a];
@@ -453,7 +393,6 @@ PinchReport pinch_necks(FoamMesh& mesh, const PinchSettings& s, const RewriteRul
         sheet = film_pairs(mesh);
         near_a.assign(mesh.vertex_slots(), -1);
         near_b.assign(mesh.vertex_slots(), -1);
-        near_len.assign(mesh.vertex_slots(), 0.0);
         cut_any = true;
         break;  // the waist's vertices are gone
       }
