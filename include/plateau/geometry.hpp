@@ -40,8 +40,8 @@ std::vector<Vec3> area_gradient(const FoamMesh& mesh);
 /// area. Unlike barycentric thirds, ∇A/m then approximates the mean curvature normal pointwise on
 /// irregular meshes. The masses sum to the total area.
 std::vector<double> lumped_masses(const FoamMesh& mesh);
-/// area_gradient() and lumped_masses() together, in one pass over the faces of each vertex (the
-/// same values, for less than the cost of both).
+/// area_gradient() and lumped_masses() together, in one pass over the faces of each vertex: the
+/// same values to the bit, each corner's cross product serving both.
 void area_gradient_and_masses(const FoamMesh& mesh, std::vector<Vec3>& grad, std::vector<double>& mass);
 
 /// Signed volume of every region (indexed by label, size regions().size() or label_bound(),
