@@ -74,6 +74,12 @@ enum class VertexClass : std::uint8_t {
 VertexClass classify_vertex(const FoamMesh& mesh, VertexId v);
 /// Distinct labels around v, ascending.
 std::vector<Label> vertex_regions(const FoamMesh& mesh, VertexId v);
+/// vertex_regions(mesh, v).size(), without building the list (most vertices are inside one film,
+/// which one pass over their faces tells).
+std::size_t count_vertex_regions(const FoamMesh& mesh, VertexId v);
+/// True if every face at v separates the same two regions (then lo < hi are they): v is inside
+/// one film. False for a vertex without faces.
+bool single_film_at(const FoamMesh& mesh, VertexId v, Label& lo, Label& hi);
 
 struct JunctionCounts {
   Index triple_edges = 0;    ///< edges with exactly three faces

@@ -5,6 +5,7 @@
 #include <tbb/parallel_reduce.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <numbers>
 
@@ -224,8 +225,44 @@ std::vector<Label> vertex_regions(const FoamMesh& mesh, VertexId v) {
   return out;
 }
 
+bool single_film_at(const FoamMesh& mesh, VertexId v, Label& lo, Label& hi) {
+  const auto faces = mesh.vertex_faces(v);
+  if (faces.empty()) return false;
+  const FaceLabels first = mesh.labels(FaceId(faces[0]));
+  if (first.front == first.back) return false;
+  for (Index f : faces) {
+    const FaceLabels l = mesh.labels(FaceId(f));
+    if (!(l == first) && !(l == first.flipped())) return false;
+  }
+  lo = std::min(first.front, first.back);
+  hi = std::max(first.front, first.back);
+  return true;
+}
+
+std::size_t count_vertex_regions(const FoamMesh& mesh, VertexId v) {
+  Label lo = 0;
+  Label hi = 0;
+  if (single_film_at(mesh, v, lo, hi)) return 2;
+  // Junctions: the labels gathered on the stack while there are few faces.
+  constexpr std::size_t kFew = 32;
+  const auto faces = mesh.vertex_faces(v);
+  if (faces.size() > kFew) return vertex_regions(mesh, v).size();
+  std::array<Label, 2 * kFew> seen{};
+  std::size_t n = 0;
+  for (Index f : faces) {
+    const FaceLabels l = mesh.labels(FaceId(f));
+    for (const Label x : {l.front, l.back}) {
+      if (std::find(seen.begin(), seen.begin() + static_cast<std::ptrdiff_t>(n), x) ==
+          seen.begin() + static_cast<std::ptrdiff_t>(n)) {
+        seen[n++] = x;
+      }
+    }
+  }
+  return n;
+}
+
 VertexClass classify_vertex(const FoamMesh& mesh, VertexId v) {
-  const std::size_t n = vertex_regions(mesh, v).size();
+  const std::size_t n = count_vertex_regions(mesh, v);
   if (n == 0) return VertexClass::Isolated;
   if (n <= 2) return VertexClass::Manifold;
   if (n == 3) return VertexClass::Triple;

@@ -99,7 +99,7 @@ std::string apply_rewrite(FoamMesh& mesh, const Rewrite& r, const RewriteRules& 
 
 VertexRank vertex_rank(const FoamMesh& mesh, Index v) {
   if (mesh.constrained(VertexId(v))) return VertexRank::Constrained;
-  const std::size_t n = vertex_regions(mesh, VertexId(v)).size();
+  const std::size_t n = count_vertex_regions(mesh, VertexId(v));
   if (n >= 4) return VertexRank::Quad;
   if (n == 3) return VertexRank::Triple;
   return VertexRank::Manifold;
@@ -334,9 +334,15 @@ std::string smoothing_move(const FoamMesh& mesh, Index v, double weight, Rewrite
     Vec3 c = Vec3::Zero();
     for (VertexId w : nbrs) c += mesh.position(w);
     c /= static_cast<double>(nbrs.size());
-    const auto regs = vertex_regions(mesh, VertexId(v));
-    if (regs.size() != 2) return "not a single film";
-    Vec3 n = sheet_normal(mesh, VertexId(v), regs[0], regs[1]);
+    Label lo = 0;
+    Label hi = 0;
+    if (!single_film_at(mesh, VertexId(v), lo, hi)) {
+      const auto regs = vertex_regions(mesh, VertexId(v));
+      if (regs.size() != 2) return "not a single film";
+      lo = regs[0];
+      hi = regs[1];
+    }
+    Vec3 n = sheet_normal(mesh, VertexId(v), lo, hi);
     if (!(n.norm() > 0)) return "no normal";
     n.normalize();
     d = weight * (c - x);

@@ -486,7 +486,7 @@ bool pop_protected(const FoamMesh& mesh, Index v, const PopOptions& options) {
 
 bool pop_candidate(const FoamMesh& mesh, Index v) {
   if (!mesh.alive(VertexId(v)) || mesh.constrained(VertexId(v))) return false;
-  const std::size_t n = vertex_regions(mesh, VertexId(v)).size();
+  const std::size_t n = count_vertex_regions(mesh, VertexId(v));
   return n >= 3 && adjacent_pairs(mesh, v).size() < n * (n - 1) / 2;
 }
 

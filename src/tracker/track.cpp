@@ -163,7 +163,7 @@ std::vector<double> sizing_field(const FoamMesh& mesh, const TrackerSettings& s)
   std::vector<std::uint8_t> junction(static_cast<std::size_t>(nv), 0);
   tbb::parallel_for(tbb::blocked_range<Index>(0, nv, kParallelGrain), [&](const tbb::blocked_range<Index>& r) {
     for (Index v = r.begin(); v < r.end(); ++v) {
-      junction[static_cast<std::size_t>(v)] = mesh.alive(VertexId(v)) && vertex_regions(mesh, VertexId(v)).size() >= 3;
+      junction[static_cast<std::size_t>(v)] = mesh.alive(VertexId(v)) && count_vertex_regions(mesh, VertexId(v)) >= 3;
     }
   });
   for (Index v = 0; v < nv; ++v) {

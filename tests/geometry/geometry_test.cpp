@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <map>
 #include <numbers>
 #include <random>
 
@@ -178,4 +179,30 @@ TEST(PlateauAngles, BorderTangentIsSecondOrderOnAnArc) {
   const Vec3 a(0, 0, 0);
   const Vec3 b(1, 0, 0);
   EXPECT_NEAR((curve_end_tangent(a, b, b) - Vec3(1, 0, 0)).norm(), 0.0, 1e-15);
+}
+
+TEST(Junctions, RegionCountsAgreeWithTheRegionLists) {
+  // Eight cells around a centre: vertices inside films (2 regions), on borders (3), where borders
+  // meet (4 and more), and the centre, where all eight cells meet.
+  std::vector<Label> cells(8);
+  for (std::size_t i = 0; i < cells.size(); ++i) cells[i] = static_cast<Label>(i + 1);
+  const FoamMesh m = make_cell_complex(2, 2, 2, cells, 1.0, 3);
+  std::map<std::size_t, int> seen;
+  for (VertexId v : m.vertices()) {
+    const std::vector<Label> regions = vertex_regions(m, v);
+    EXPECT_EQ(count_vertex_regions(m, v), regions.size()) << "vertex " << v.idx;
+    Label lo = -1;
+    Label hi = -1;
+    const bool one_film = single_film_at(m, v, lo, hi);
+    EXPECT_EQ(one_film, regions.size() == 2) << "vertex " << v.idx;
+    if (one_film) {
+      EXPECT_EQ(lo, regions[0]);
+      EXPECT_EQ(hi, regions[1]);
+    }
+    ++seen[regions.size()];
+  }
+  EXPECT_GT(seen[2], 0);
+  EXPECT_GT(seen[3], 0);
+  EXPECT_GT(seen[4], 0);
+  EXPECT_EQ(seen[8], 1);  // the centre
 }
