@@ -487,7 +487,21 @@ bool pop_protected(const FoamMesh& mesh, Index v, const PopOptions& options) {
 bool pop_candidate(const FoamMesh& mesh, Index v) {
   if (!mesh.alive(VertexId(v)) || mesh.constrained(VertexId(v))) return false;
   const std::size_t n = count_vertex_regions(mesh, VertexId(v));
-  return n >= 3 && adjacent_pairs(mesh, v).size() < n * (n - 1) / 2;
+  if (n < 3) return false;
+  // The distinct region pairs of v's faces (adjacent_pairs()), counted on the stack while there
+  // are few faces.
+  constexpr std::size_t kFew = 32;
+  const auto faces = mesh.vertex_faces(VertexId(v));
+  if (faces.size() > kFew) return adjacent_pairs(mesh, v).size() < n * (n - 1) / 2;
+  std::array<RegionPair, kFew> pairs{};
+  std::size_t distinct = 0;
+  for (const Index f : faces) {
+    const FaceLabels l = mesh.labels(FaceId(f));
+    const RegionPair p = ordered(l.front, l.back);
+    const auto end = pairs.begin() + static_cast<std::ptrdiff_t>(distinct);
+    if (std::find(pairs.begin(), end, p) == end) pairs[distinct++] = p;
+  }
+  return distinct < n * (n - 1) / 2;
 }
 
 std::string pop_vertex(FoamMesh& mesh, Index v, const PopOptions& options, const RewriteRules& rules,
