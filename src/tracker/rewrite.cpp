@@ -378,17 +378,19 @@ std::string check_rewrite(const FoamMesh& mesh, const Rewrite& r, const RewriteR
   // swung past another film at a shared edge crosses it there (which a triangle-pair test, seeing
   // only the shared edge, cannot tell).
   {
-    // The distinct edges, in the order met (any order gives the same answer); the buffers are
-    // kept between calls on this thread.
+    // The distinct edges, ascending (any order gives the same answer); the buffers are kept
+    // between calls on this thread.
     thread_local std::vector<std::pair<Index, Index>> edges;
     edges.clear();
     for (const Checked& c : changed) {
       for (int k = 0; k < 3; ++k) {
         Index a = c.v[k], b = c.v[(k + 1) % 3];
         if (a > b) std::swap(a, b);
-        if (std::find(edges.begin(), edges.end(), std::pair{a, b}) == edges.end()) edges.emplace_back(a, b);
+        edges.emplace_back(a, b);
       }
     }
+    std::sort(edges.begin(), edges.end());
+    edges.erase(std::unique(edges.begin(), edges.end()), edges.end());
     struct Around {
       std::array<Index, 3> v;
       FaceLabels labels;
