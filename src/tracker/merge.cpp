@@ -59,15 +59,9 @@ double point_triangle_distance(const Vec3& p, const Vec3& a, const Vec3& b, cons
 
 /// The two regions of a manifold vertex (all its faces separate the same pair), or nullopt.
 std::optional<std::pair<Label, Label>> sheet_regions(const FoamMesh& mesh, Index v) {
-  const auto faces = mesh.vertex_faces(VertexId(v));
-  if (faces.empty()) return std::nullopt;
-  const FaceLabels l0 = mesh.labels(FaceId(faces[0]));
-  const Label lo = std::min(l0.front, l0.back);
-  const Label hi = std::max(l0.front, l0.back);
-  for (Index f : faces) {
-    const FaceLabels l = mesh.labels(FaceId(f));
-    if (std::min(l.front, l.back) != lo || std::max(l.front, l.back) != hi) return std::nullopt;
-  }
+  Label lo = 0;
+  Label hi = 0;
+  if (!single_film_at(mesh, VertexId(v), lo, hi)) return std::nullopt;
   return std::pair{lo, hi};
 }
 

@@ -31,19 +31,6 @@ namespace {
 /// The reason given for 3-cycles that are not necks (not worth a log line).
 constexpr const char* kNotANeck = "not a neck";
 
-/// Label pair (lo, hi) of v if all its faces separate the same two regions.
-bool same_sheet(const FoamMesh& mesh, Index v, FaceLabels& pair) {
-  const auto faces = mesh.vertex_faces(VertexId(v));
-  if (faces.empty()) return false;
-  const FaceLabels l0 = mesh.labels(FaceId(faces[0]));
-  pair = {std::min(l0.front, l0.back), std::max(l0.front, l0.back)};
-  for (Index f : faces) {
-    const FaceLabels l = mesh.labels(FaceId(f));
-    if (std::min(l.front, l.back) != pair.front || std::max(l.front, l.back) != pair.back) return false;
-  }
-  return true;
-}
-
 using Loop = std::vector<Index>;
 
 /// True if a-b is an edge of the loop (consecutive loop vertices).
@@ -258,7 +245,8 @@ std::vector<FaceLabels> film_pairs(const FoamMesh& mesh) {
   tbb::parallel_for(tbb::blocked_range<Index>(0, nv, kParallelGrain), [&](const tbb::blocked_range<Index>& r) {
     for (Index v = r.begin(); v < r.end(); ++v) {
       FaceLabels pair;
-      if (mesh.alive(VertexId(v)) && !mesh.constrained(VertexId(v)) && same_sheet(mesh, v, pair)) {
+      if (mesh.alive(VertexId(v)) && !mesh.constrained(VertexId(v)) &&
+          single_film_at(mesh, VertexId(v), pair.front, pair.back)) {
         sheet[static_cast<std::size_t>(v)] = pair;
       }
     }
