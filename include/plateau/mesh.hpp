@@ -105,6 +105,8 @@ class FoamMesh {
   }
   /// Live faces that contain both a and b (the faces of edge ab), in index order.
   [[nodiscard]] std::vector<FaceId> edge_faces(VertexId a, VertexId b) const;
+  /// edge_faces(a, b).size(), without building the list.
+  [[nodiscard]] Index edge_face_count(VertexId a, VertexId b) const;
   /// Distinct neighbours of v through its faces, in index order.
   [[nodiscard]] std::vector<VertexId> vertex_neighbors(VertexId v) const;
 

@@ -219,6 +219,15 @@ std::vector<FaceId> FoamMesh::edge_faces(VertexId a, VertexId b) const {
   return out;
 }
 
+Index FoamMesh::edge_face_count(VertexId a, VertexId b) const {
+  Index n = 0;
+  for (Index f : vertex_faces(a)) {
+    const Tri& t = tris_[static_cast<std::size_t>(f)];
+    n += (t[0] == b.idx || t[1] == b.idx || t[2] == b.idx) ? 1 : 0;
+  }
+  return n;
+}
+
 std::vector<VertexId> FoamMesh::vertex_neighbors(VertexId v) const {
   // One allocation: every other corner of every face, sorted, duplicates dropped.
   const auto faces = vertex_faces(v);

@@ -280,11 +280,12 @@ void waists_through(const FoamMesh& mesh, const NeighborTable& neighbors, const 
       const double ca = len(c, a);
       if (ab + bc + (1.0 - 1e-12) * ca >= cut_length) continue;
       if (near_a[c] == a) {
-        bool is_face = false;
-        for (FaceId f : mesh.edge_faces(VertexId(a), VertexId(b))) {
-          const Tri& t = mesh.tri(f);
-          is_face = is_face || t[0] == c || t[1] == c || t[2] == c;
-        }
+        // Whether a-b-c is a face: one of a's faces has b and c as well.
+        const auto faces_a = mesh.vertex_faces(VertexId(a));
+        const bool is_face = std::any_of(faces_a.begin(), faces_a.end(), [&](Index f) {
+          const Tri& t = mesh.tri(FaceId(f));
+          return (t[0] == b || t[1] == b || t[2] == b) && (t[0] == c || t[1] == c || t[2] == c);
+        });
         if (!is_face && b < c && ab + bc + ca < cut_length) loops.push_back({a, b, c});
         continue;
       }

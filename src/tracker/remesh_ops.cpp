@@ -20,7 +20,7 @@ constexpr double kDeg = std::numbers::pi / 180.0;
 std::vector<Index> boundary_neighbors(const FoamMesh& mesh, Index v) {
   std::vector<Index> out;
   for (VertexId w : mesh.vertex_neighbors(VertexId(v))) {
-    if (mesh.edge_faces(VertexId(v), w).size() == 1) out.push_back(w.idx);
+    if (mesh.edge_face_count(VertexId(v), w) == 1) out.push_back(w.idx);
   }
   return out;
 }
@@ -29,7 +29,7 @@ std::vector<Index> boundary_neighbors(const FoamMesh& mesh, Index v) {
 std::vector<Index> border_neighbors(const FoamMesh& mesh, Index v) {
   std::vector<Index> out;
   for (VertexId w : mesh.vertex_neighbors(VertexId(v))) {
-    if (mesh.edge_faces(VertexId(v), w).size() >= 3) out.push_back(w.idx);
+    if (mesh.edge_face_count(VertexId(v), w) >= 3) out.push_back(w.idx);
   }
   return out;
 }

@@ -126,7 +126,7 @@ std::string separate_singular_vertex(FoamMesh& mesh, Index v, double offset, con
       for (Index w : t) {
         if (w == v) continue;
         shortest = std::min(shortest, (mesh.position(VertexId(w)) - x).norm());
-        if (mesh.edge_faces(VertexId(v), VertexId(w)).size() == 1) wire[k] = 1;
+        if (mesh.edge_face_count(VertexId(v), VertexId(w)) == 1) wire[k] = 1;
       }
     }
     if (!(area[k] > 0)) return "a fan has no area";

@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <map>
 #include <numbers>
 
 #include "fixtures.hpp"
@@ -157,4 +158,27 @@ TEST(FoamMesh, GeneratedScenesAreValid) {
     for (Label r : s.mesh.regions().closed()) s.mesh.regions()[r].target_volume = v[r];
     EXPECT_EQ(validate_message(s.mesh, {.check_intersections = true}), "");
   }
+}
+
+TEST(FoamMesh, EdgeFaceCountsMatchTheEdgeFaceLists) {
+  // Eight cells (edges of two, three and four films) beside an open sheet (edges of one face on
+  // its rim).
+  std::vector<Label> cells(8);
+  for (std::size_t i = 0; i < cells.size(); ++i) cells[i] = static_cast<Label>(i + 1);
+  FoamMesh m = make_cell_complex(2, 2, 2, cells, 1.0, 2);
+  fixtures::add_sheet(m, 3, 1.0, 5.0, 0, 9);
+  std::map<Index, int> seen;
+  for (FaceId f : m.faces()) {
+    const Tri& t = m.tri(f);
+    for (int k = 0; k < 3; ++k) {
+      const VertexId a(t[k]);
+      const VertexId b(t[(k + 1) % 3]);
+      const Index n = m.edge_face_count(a, b);
+      EXPECT_EQ(n, static_cast<Index>(m.edge_faces(a, b).size())) << a.idx << "-" << b.idx;
+      EXPECT_EQ(n, m.edge_face_count(b, a));
+      ++seen[n];
+    }
+  }
+  for (const Index n : {1, 2, 3, 4}) EXPECT_GT(seen[n], 0) << n << " faces";
+  EXPECT_EQ(m.edge_face_count(VertexId(0), VertexId(m.vertex_slots() - 1)), 0);  // not an edge
 }
