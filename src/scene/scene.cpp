@@ -107,7 +107,6 @@ std::string kind_of(const json& v) {
   return "null";
 }
 
-/// Reads typed values out of a JSON tree, naming the offending key by its dotted path.
 /// The scene-file names of an enumeration's values, in the order the error message lists them.
 template <class E>
 using NameTable = std::initializer_list<std::pair<const char*, E>>;
@@ -129,6 +128,7 @@ const char* name_of(NameTable<E> table, E e) {
   return table.begin()->first;
 }
 
+/// Reads typed values out of a JSON tree, naming the offending key by its dotted path.
 class Parser {
  public:
   explicit Parser(std::string origin) : origin_(std::move(origin)) {}
@@ -683,7 +683,6 @@ std::string read_text(const fs::path& file) {
 std::string scene_origin(const Scene& s) {
   return s.source.empty() ? "scene '" + s.name + "'" : s.source.string();
 }
-
 
 const char* format_name(PlyFormat f) {
   return f == PlyFormat::Ascii ? "ply_ascii" : "ply";
