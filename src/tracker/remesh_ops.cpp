@@ -325,7 +325,11 @@ std::string smooth_vertex(FoamMesh& mesh, Index v, double weight, const RewriteR
 }
 
 std::string smoothing_move(const FoamMesh& mesh, Index v, double weight, Rewrite& out, double min_move) {
-  const VertexRank rank = vertex_rank(mesh, v);
+  // Most vertices asked lie inside one film: that one look gives their rank and their film.
+  Label lo = 0;
+  Label hi = 0;
+  const bool one_film = !mesh.constrained(VertexId(v)) && single_film_at(mesh, VertexId(v), lo, hi);
+  const VertexRank rank = one_film ? VertexRank::Manifold : vertex_rank(mesh, v);
   const Vec3& x = mesh.position(VertexId(v));
   Vec3 d = Vec3::Zero();
   if (rank == VertexRank::Manifold) {
@@ -334,9 +338,7 @@ std::string smoothing_move(const FoamMesh& mesh, Index v, double weight, Rewrite
     Vec3 c = Vec3::Zero();
     for (VertexId w : nbrs) c += mesh.position(w);
     c /= static_cast<double>(nbrs.size());
-    Label lo = 0;
-    Label hi = 0;
-    if (!single_film_at(mesh, VertexId(v), lo, hi)) {
+    if (!one_film) {
       const auto regs = vertex_regions(mesh, VertexId(v));
       if (regs.size() != 2) return "not a single film";
       lo = regs[0];
