@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -17,7 +18,12 @@
 
 namespace acceptance {
 
-/// A fresh directory for this test process's runs.
+/// Removes this process's run directory at exit, unless a test failed or PLATEAU_KEEP_TEST_OUTPUT
+/// is set (then it says where the runs are).
+inline void remove_out_root_at_exit();
+
+/// A fresh directory for this test process's runs, removed when the process exits (see
+/// remove_out_root_at_exit()).
 inline std::filesystem::path out_root() {
   static const std::filesystem::path root = [] {
     std::filesystem::path p =
@@ -25,7 +31,22 @@ inline std::filesystem::path out_root() {
     std::filesystem::create_directories(p);
     return p;
   }();
+  // Registered once the path is made (so it runs before the path goes) and after the test
+  // framework's own statics (so they are still there).
+  static const bool registered = std::atexit(remove_out_root_at_exit) == 0;
+  (void)registered;
   return root;
+}
+
+inline void remove_out_root_at_exit() {
+  const std::filesystem::path root = out_root();
+  const bool failed = ::testing::UnitTest::GetInstance()->Failed();
+  if (failed || std::getenv("PLATEAU_KEEP_TEST_OUTPUT") != nullptr) {
+    std::fprintf(stderr, "acceptance runs kept in %s\n", root.c_str());
+    return;
+  }
+  std::error_code ec;
+  std::filesystem::remove_all(root, ec);
 }
 
 /// Output directory of run_scene(scene).
