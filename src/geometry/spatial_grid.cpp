@@ -10,6 +10,7 @@
 #include <cmath>
 
 #include "plateau/error.hpp"
+#include "util/vectors.hpp"
 
 namespace plateau::spatial {
 
@@ -162,7 +163,7 @@ void CornerGrid::rebuild(std::span<const Box> boxes, std::span<const Index> item
     // The boxes' largest extents (reordered by the selection below; they are worked out again
     // where each box is keyed).
     const auto extent = [&](Index item) { return (boxes[item].hi - boxes[item].lo).maxCoeff(); };
-    extent_.resize(rest_.size());
+    resize_exactly(extent_, rest_.size());
     tbb::parallel_for(Range(0, rest_.size(), kParallelGrain), [&](const Range& r) {
       for (std::size_t e = r.begin(); e != r.end(); ++e) extent_[e] = extent(rest_[e]);
     });
@@ -186,7 +187,7 @@ void CornerGrid::rebuild(std::span<const Box> boxes, std::span<const Index> item
     level.inv_cell = 1.0 / level.cell;
     // Boxes too wide for this level get the largest key: sorted last, they are the next level's.
     constexpr std::uint64_t kWider = ~std::uint64_t{0};
-    entries_.resize(rest_.size());
+    resize_exactly(entries_, rest_.size());
     tbb::parallel_for(Range(0, rest_.size(), kParallelGrain), [&](const Range& r) {
       for (std::size_t e = r.begin(); e != r.end(); ++e) {
         const Vec3& c = boxes[rest_[e]].lo;
@@ -210,8 +211,8 @@ void CornerGrid::rebuild(std::span<const Box> boxes, std::span<const Index> item
         level.begin.push_back(e);
       }
     }
-    level.items.resize(fits);
-    level.boxes.resize(fits);
+    resize_exactly(level.items, fits);
+    resize_exactly(level.boxes, fits);
     tbb::parallel_for(Range(0, fits, kParallelGrain), [&](const Range& r) {
       for (std::size_t e = r.begin(); e != r.end(); ++e) {
         level.items[e] = entries_[e].item;
