@@ -23,6 +23,8 @@ std::int64_t cells_in(const std::array<std::int64_t, 3>& a, const std::array<std
 
 FaceGrid::FaceGrid(const FoamMesh& mesh, double cell) : cell_(cell > 0 ? cell : 1.0) {
   const auto nf = static_cast<std::size_t>(mesh.face_slots());
+  // Room for the faces a step adds (see insert()).
+  ranges_.reserve(nf + nf / 8 + 64);
   ranges_.assign(nf, Range{});
   // Cell ranges of the live faces.
   using Span = tbb::blocked_range<std::size_t>;
@@ -129,7 +131,12 @@ void FaceGrid::insert(const FoamMesh& mesh, Index face) {
   if (cells_in(a, b) > kMaxCells) return;
   // A face listed before (its corners moved) is already in the cells of its last range.
   const auto f = static_cast<std::size_t>(face);
-  if (f >= ranges_.size()) ranges_.resize(f + 1);
+  if (f >= ranges_.size()) {
+    // Grown by an eighth when full, not doubled by resize(): on a large mesh this array is a
+    // noticeable part of the tracker's peak memory.
+    if (f >= ranges_.capacity()) ranges_.reserve(f + 1 + ranges_.size() / 8);
+    ranges_.resize(f + 1);
+  }
   const Range& last = ranges_[f];
   const auto listed = [&last](std::int64_t i, std::int64_t j, std::int64_t k) {
     return last.set && i >= last.lo[0] && i <= last.hi[0] && j >= last.lo[1] && j <= last.hi[1] && k >= last.lo[2] &&
