@@ -538,12 +538,12 @@ class PairExaminer {
 
 /// The limiter's arrays, kept from one call to the next on the calling thread: allocating and
 /// first touching them anew every sub-step would cost about as much as the work itself (they hold
-/// some 260 bytes per triangle of the largest mesh seen, the grid included). Every entry read in
+/// some 180 bytes per triangle of the largest mesh seen, the grid included). Every entry read in
 /// a call is written in that call first.
 struct Workspace {
   std::vector<Vec3> disp;
   std::vector<Index> live;
-  std::vector<spatial::Box> boxes;
+  std::vector<spatial::FloatBox> boxes;  ///< swept boxes, grown by δ, rounded outwards
   std::vector<FaceData> faces;
   std::vector<double> factor;
   std::vector<std::uint8_t> dirty;
@@ -590,7 +590,7 @@ LimiterReport limit_displacements(FoamMesh& mesh, std::span<const Vec3> before, 
   for (Index f = 0; f < nf; ++f) {
     if (mesh.alive(FaceId(f))) live.push_back(f);
   }
-  std::vector<spatial::Box>& boxes = ws.boxes;
+  std::vector<spatial::FloatBox>& boxes = ws.boxes;
   std::vector<FaceData>& faces = ws.faces;
   boxes.resize(nf);
   faces.resize(nf);
@@ -603,7 +603,7 @@ LimiterReport limit_displacements(FoamMesh& mesh, std::span<const Vec3> before, 
       const spatial::Box a = spatial::triangle_box(pos[t[0]], pos[t[1]], pos[t[2]]);
       b.lo = b.lo.cwiseMin(a.lo).array() - delta;
       b.hi = b.hi.cwiseMax(a.hi).array() + delta;
-      boxes[f] = b;
+      boxes[f] = spatial::FloatBox(b);
       set_face_shape(faces[f], t, before);
       set_face_motion(faces[f], disp);
     }

@@ -134,17 +134,26 @@ bool BoxGrid::owns_pair(std::size_t c, const Box& a, const Box& b) const {
 }
 
 void CornerGrid::rebuild(std::span<const Box> boxes, std::span<const Index> items) {
+  rounded_.resize(boxes.size());
+  for (const Index i : items) rounded_[static_cast<std::size_t>(i)] = FloatBox(boxes[static_cast<std::size_t>(i)]);
+  rebuild(std::span<const FloatBox>(rounded_), items);
+}
+
+void CornerGrid::rebuild(std::span<const FloatBox> rounded, std::span<const Index> items) {
   level_count_ = 0;
   if (items.empty()) return;
+  // Everything below (bounds, extents, cells, overlaps) is worked out on the rounded boxes.
+  const auto boxes = [rounded](Index i) { return rounded[static_cast<std::size_t>(i)].box(); };
   // The bounding box of all (minima and maxima are exact: the same for any thread count).
   using Range = tbb::blocked_range<std::size_t>;
   using Bounds = std::pair<Vec3, Vec3>;
-  const Bounds first{boxes[items[0]].lo, boxes[items[0]].hi};
+  const Box b0 = boxes(items[0]);
+  const Bounds first{b0.lo, b0.hi};
   const auto [lo, hi] = tbb::parallel_reduce(
       Range(0, items.size(), 8192), first,
       [&](const Range& r, Bounds b) {
         for (std::size_t e = r.begin(); e != r.end(); ++e) {
-          const Box& box = boxes[items[e]];
+          const Box box = boxes(items[e]);
           PLATEAU_ASSERT(box.lo.allFinite() && box.hi.allFinite(), "CornerGrid: non-finite box");
           b.first = b.first.cwiseMin(box.lo);
           b.second = b.second.cwiseMax(box.hi);
@@ -162,7 +171,10 @@ void CornerGrid::rebuild(std::span<const Box> boxes, std::span<const Index> item
   while (!rest_.empty()) {
     // The boxes' largest extents (reordered by the selection below; they are worked out again
     // where each box is keyed).
-    const auto extent = [&](Index item) { return (boxes[item].hi - boxes[item].lo).maxCoeff(); };
+    const auto extent = [&](Index item) {
+      const Box b = boxes(item);
+      return (b.hi - b.lo).maxCoeff();
+    };
     resize_exactly(extent_, rest_.size());
     tbb::parallel_for(Range(0, rest_.size(), kParallelGrain), [&](const Range& r) {
       for (std::size_t e = r.begin(); e != r.end(); ++e) extent_[e] = extent(rest_[e]);
@@ -190,7 +202,7 @@ void CornerGrid::rebuild(std::span<const Box> boxes, std::span<const Index> item
     resize_exactly(entries_, rest_.size());
     tbb::parallel_for(Range(0, rest_.size(), kParallelGrain), [&](const Range& r) {
       for (std::size_t e = r.begin(); e != r.end(); ++e) {
-        const Vec3& c = boxes[rest_[e]].lo;
+        const Vec3 c = boxes(rest_[e]).lo;
         entries_[e].item = rest_[e];
         entries_[e].key = kWider;
         if (extent(rest_[e]) <= cell) {
@@ -216,7 +228,7 @@ void CornerGrid::rebuild(std::span<const Box> boxes, std::span<const Index> item
     tbb::parallel_for(Range(0, fits, kParallelGrain), [&](const Range& r) {
       for (std::size_t e = r.begin(); e != r.end(); ++e) {
         level.items[e] = entries_[e].item;
-        level.boxes[e] = boxes[entries_[e].item];
+        level.boxes[e] = rounded[static_cast<std::size_t>(entries_[e].item)];
       }
     });
     level.begin.push_back(fits);

@@ -5,6 +5,9 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <array>
+#include <cmath>
+#include <limits>
 #include <cstddef>
 #include <cstdint>
 #include <span>
@@ -29,6 +32,30 @@ inline bool boxes_overlap(const Box& a, const Box& b) {
 
 /// The smallest box holding the three points.
 Box triangle_box(const Vec3& a, const Vec3& b, const Vec3& c);
+
+/// A box in floats, its corners rounded outwards: it holds the box it was made from, in half the
+/// memory.
+struct FloatBox {
+  std::array<float, 3> lo{};
+  std::array<float, 3> hi{};
+  FloatBox() = default;
+  explicit FloatBox(const Box& b) {
+    for (int a = 0; a < 3; ++a) {
+      lo[a] = static_cast<float>(b.lo[a]);
+      if (static_cast<double>(lo[a]) > b.lo[a]) lo[a] = std::nextafter(lo[a], -std::numeric_limits<float>::infinity());
+      hi[a] = static_cast<float>(b.hi[a]);
+      if (static_cast<double>(hi[a]) < b.hi[a]) hi[a] = std::nextafter(hi[a], std::numeric_limits<float>::infinity());
+    }
+  }
+  /// The same box in doubles (exactly).
+  [[nodiscard]] Box box() const { return {Vec3(lo[0], lo[1], lo[2]), Vec3(hi[0], hi[1], hi[2])}; }
+};
+
+/// True iff the closed boxes share a point.
+inline bool boxes_overlap(const FloatBox& a, const FloatBox& b) {
+  return a.lo[0] <= b.hi[0] && b.lo[0] <= a.hi[0] && a.lo[1] <= b.hi[1] && b.lo[1] <= a.hi[1] &&
+         a.lo[2] <= b.hi[2] && b.lo[2] <= a.hi[2];
+}
 
 /// Buckets boxes (items 0..n-1) into cubic cells whose edge is the median of the boxes' largest
 /// extents. Every pair of overlapping boxes that are both registered in cells shares at least one
@@ -67,7 +94,8 @@ class BoxGrid {
   std::vector<std::uint8_t> large_flag_;
 };
 
-/// Boxes bucketed by the cell of their lowest corner, in levels of growing cell size: each level
+/// Boxes (kept in floats, rounded outwards) bucketed by the cell of their lowest corner, in levels
+/// of growing cell size: each level
 /// holds the boxes no wider than its cells (the narrowest 99 % of those left by finer levels), so
 /// two overlapping boxes of one level lie in the same or neighbouring cells, and a box of any size
 /// finds every box of a level that it overlaps among that level's cells from one below the cell of
@@ -81,6 +109,9 @@ class CornerGrid {
   CornerGrid(std::span<const Box> boxes, std::span<const Index> items) { rebuild(boxes, items); }
 
   /// Replaces the contents with boxes[i] for every i in `items`, reusing the storage.
+  void rebuild(std::span<const FloatBox> boxes, std::span<const Index> items);
+  /// The same for boxes in doubles, each rounded outwards to floats: every pair of them that
+  /// overlaps is met, and a pair that does not may be met too where they are within the rounding.
   void rebuild(std::span<const Box> boxes, std::span<const Index> items);
 
   /// Calls visit(a, b) exactly once for every unordered pair of distinct registered boxes that
@@ -92,8 +123,13 @@ class CornerGrid {
   /// Calls visit(a) once for every registered box a that overlaps `box` (including `box` itself
   /// when it is registered), sequentially.
   template <class Visit>
-  void for_each_overlap(const Box& box, const Visit& visit) const {
+  void for_each_overlap(const FloatBox& box, const Visit& visit) const {
     for (std::size_t l = 0; l < level_count_; ++l) scan(levels_[l], box, visit);
+  }
+  /// The same for a box in doubles (rounded outwards to floats first).
+  template <class Visit>
+  void for_each_overlap(const Box& box, const Visit& visit) const {
+    for_each_overlap(FloatBox(box), visit);
   }
 
   /// Number of levels (1 when all boxes are of similar size).
@@ -106,7 +142,7 @@ class CornerGrid {
     std::vector<std::uint64_t> keys;  ///< occupied cells, ascending
     std::vector<std::size_t> begin;   ///< cell c holds entries [begin[c], begin[c + 1])
     std::vector<Index> items;         ///< the entries, cell by cell
-    std::vector<Box> boxes;           ///< their boxes, in the same order
+    std::vector<FloatBox> boxes;      ///< their boxes, in the same order
   };
   static constexpr int kBits = 21;
   static constexpr std::uint64_t kMask = (std::uint64_t{1} << kBits) - 1;
@@ -118,7 +154,7 @@ class CornerGrid {
   /// neighbours' keys from borrowing or carrying.
   [[nodiscard]] std::int64_t coord(const Level& l, double x, int axis) const;
   template <class Visit>
-  void scan(const Level& l, const Box& box, const Visit& visit) const;
+  void scan(const Level& l, const FloatBox& box, const Visit& visit) const;
 
   struct Entry {
     std::uint64_t key;
@@ -132,14 +168,15 @@ class CornerGrid {
   // Scratch of rebuild(), kept for the next one.
   std::vector<Entry> entries_;
   std::vector<Index> rest_, wider_;
+  std::vector<FloatBox> rounded_;  ///< rebuild() from doubles: the boxes rounded
   std::vector<double> extent_;
 };
 
 template <class Visit>
-void CornerGrid::scan(const Level& l, const Box& box, const Visit& visit) const {
-  const std::int64_t i0 = coord(l, box.lo.x(), 0) - 1, i1 = coord(l, box.hi.x(), 0);
-  const std::int64_t j0 = coord(l, box.lo.y(), 1) - 1, j1 = coord(l, box.hi.y(), 1);
-  const std::int64_t k0 = coord(l, box.lo.z(), 2) - 1, k1 = coord(l, box.hi.z(), 2);
+void CornerGrid::scan(const Level& l, const FloatBox& box, const Visit& visit) const {
+  const std::int64_t i0 = coord(l, box.lo[0], 0) - 1, i1 = coord(l, box.hi[0], 0);
+  const std::int64_t j0 = coord(l, box.lo[1], 1) - 1, j1 = coord(l, box.hi[1], 1);
+  const std::int64_t k0 = coord(l, box.lo[2], 2) - 1, k1 = coord(l, box.hi[2], 2);
   const auto cell_items = [&](std::size_t c) {
     for (std::size_t e = l.begin[c]; e < l.begin[c + 1]; ++e) {
       if (boxes_overlap(l.boxes[e], box)) visit(l.items[e]);

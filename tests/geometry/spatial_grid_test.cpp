@@ -1,8 +1,11 @@
 // The corner grid: every overlapping pair of boxes met exactly once, at every level of box size,
-// and every overlap of a query box found, against a sweep over all boxes.
+// and every overlap of a query box found, against a sweep over all boxes (the grid keeps boxes in
+// floats rounded outwards, and is held to exactly the overlaps of those).
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
+#include <limits>
 #include <map>
 #include <mutex>
 #include <random>
@@ -15,6 +18,13 @@ namespace plateau {
 namespace {
 
 using Pairs = std::vector<std::pair<Index, Index>>;
+
+/// The boxes rounded outwards to floats, back in doubles.
+std::vector<spatial::Box> rounded(const std::vector<spatial::Box>& boxes) {
+  std::vector<spatial::Box> out;
+  for (const spatial::Box& b : boxes) out.push_back(spatial::FloatBox(b).box());
+  return out;
+}
 
 /// Overlapping pairs (i < j) among the boxes `items`, by sorting on the lowest x.
 Pairs sweep_pairs(const std::vector<spatial::Box>& boxes, std::vector<Index> items) {
@@ -73,7 +83,7 @@ TEST(CornerGrid, EveryOverlappingPairIsVisitedExactlyOnceAtEveryLevel) {
     visited.emplace_back(std::min(a, b), std::max(a, b));
   });
   std::sort(visited.begin(), visited.end());
-  const Pairs expected = sweep_pairs(boxes, items);
+  const Pairs expected = sweep_pairs(rounded(boxes), items);
   ASSERT_GT(expected.size(), 10000u);
   EXPECT_EQ(std::adjacent_find(visited.begin(), visited.end()), visited.end()) << "a pair visited twice";
   EXPECT_EQ(visited, expected);
@@ -100,10 +110,37 @@ TEST(CornerGrid, QueriesFindEveryOverlapOfAnyBox) {
     grid.for_each_overlap(box, [&](Index a) { found.push_back(a); });
     std::sort(found.begin(), found.end());
     std::vector<Index> expected;
+    const spatial::Box query = spatial::FloatBox(box).box();
     for (const Index i : items) {
-      if (spatial::boxes_overlap(boxes[i], box)) expected.push_back(i);
+      if (spatial::boxes_overlap(spatial::FloatBox(boxes[i]).box(), query)) expected.push_back(i);
     }
     ASSERT_EQ(found, expected) << "query " << q;
+  }
+}
+
+TEST(FloatBox, HoldsTheBoxItWasMadeFromWithinOneFloatStep) {
+  std::mt19937 rng(13);
+  std::uniform_real_distribution<double> where(-1e3, 1e3);
+  std::uniform_real_distribution<double> size(0.0, 1e-3);
+  for (int k = 0; k < 20000; ++k) {
+    spatial::Box b;
+    b.lo = Vec3(where(rng), where(rng), where(rng));
+    b.hi = b.lo + Vec3(size(rng), size(rng), size(rng));
+    if (k == 0) b = {Vec3(0.5, -0.25, 1.0), Vec3(0.5, 2.0, 1.0)};  // every corner a float already
+    const spatial::FloatBox f(b);
+    for (int a = 0; a < 3; ++a) {
+      ASSERT_LE(static_cast<double>(f.lo[a]), b.lo[a]) << k;
+      ASSERT_GE(static_cast<double>(f.hi[a]), b.hi[a]) << k;
+      // The nearest floats on the outside: one step further in would cut into the box.
+      const float in_lo = std::nextafter(f.lo[a], std::numeric_limits<float>::infinity());
+      const float in_hi = std::nextafter(f.hi[a], -std::numeric_limits<float>::infinity());
+      ASSERT_GT(static_cast<double>(in_lo), b.lo[a]) << k;
+      ASSERT_LT(static_cast<double>(in_hi), b.hi[a]) << k;
+    }
+    if (k == 0) {
+      EXPECT_EQ(f.box().lo, b.lo);
+      EXPECT_EQ(f.box().hi, b.hi);
+    }
   }
 }
 
