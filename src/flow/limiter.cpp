@@ -155,18 +155,6 @@ Bounds closing_bounds(const Primitive& p, const std::vector<Vec3>& d) {
   return {rel, mine + theirs};
 }
 
-using detail::float_down;
-using detail::float_up;
-
-/// A double rounded to a float no smaller (up) or no larger (down).
-float rounded_up(double x) {
-  const float f = static_cast<float>(x);
-  return static_cast<double>(f) < x ? float_up(f) : f;
-}
-float rounded_down(double x) {
-  const float f = static_cast<float>(x);
-  return static_cast<double>(f) > x ? float_down(f) : f;
-}
 
 /// Three floats, read as a Vec3.
 struct Float3 {
@@ -205,10 +193,10 @@ void set_face_shape(FaceData& fd, const Tri& t, std::span<const Vec3> x) {
   fd.tri = t;
   fd.centre = Float3((x[t[0]] + x[t[1]] + x[t[2]]) / 3.0);
   const Vec3 c = fd.centre.vec();
-  fd.radius = rounded_up(std::max({(x[t[0]] - c).norm(), (x[t[1]] - c).norm(), (x[t[2]] - c).norm()}));
+  fd.radius = float_at_least(std::max({(x[t[0]] - c).norm(), (x[t[1]] - c).norm(), (x[t[2]] - c).norm()}));
   const Vec3 n = (x[t[1]] - x[t[0]]).cross(x[t[2]] - x[t[0]]);
   const double twice_area = n.norm();
-  fd.twice_area = rounded_down(twice_area);
+  fd.twice_area = float_at_most(twice_area);
   fd.normal = twice_area > 0 ? Float3(n / twice_area) : Float3(Vec3::Zero());
 }
 
@@ -223,8 +211,8 @@ void set_face_motion(FaceData& fd, const std::vector<Vec3>& d) {
     spread = std::max(spread, (d[v] - mean).norm());
     largest = std::max(largest, d[v].norm());
   }
-  fd.spread = rounded_up(spread);
-  fd.largest = rounded_up(largest);
+  fd.spread = float_at_least(spread);
+  fd.largest = float_at_least(largest);
 }
 
 /// Twice the area rounded down, and a bound above it.

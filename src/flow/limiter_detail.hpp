@@ -7,20 +7,12 @@
 #include <span>
 
 #include "plateau/mesh.hpp"
+#include "util/floats.hpp"
 
 namespace plateau::detail {
 
-/// The float after f towards +infinity, as std::nextafter gives it, through its bits (inline,
-/// where the library call is not).
-inline float float_up(float f) {
-  if (!(f < std::numeric_limits<float>::infinity())) return f;  // +infinity, or not a number
-  if (f == 0) return std::numeric_limits<float>::denorm_min();
-  const auto u = std::bit_cast<std::uint32_t>(f);
-  return std::bit_cast<float>(f > 0 ? u + 1 : u - 1);
-}
-
-/// The float after f towards -infinity, as std::nextafter gives it.
-inline float float_down(float f) { return -float_up(-f); }
+using plateau::float_down;
+using plateau::float_up;
 
 /// True if no two of `faces` (the faces around vertex a, corners in `tris`) that share only a, or
 /// an edge through a, can hold a point-triangle or edge-edge pair sharing no vertex that the

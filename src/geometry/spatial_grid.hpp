@@ -7,7 +7,6 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
-#include <limits>
 #include <cstddef>
 #include <cstdint>
 #include <span>
@@ -33,18 +32,21 @@ inline bool boxes_overlap(const Box& a, const Box& b) {
 /// The smallest box holding the three points.
 Box triangle_box(const Vec3& a, const Vec3& b, const Vec3& c);
 
-/// A box in floats, its corners rounded outwards: it holds the box it was made from, in half the
-/// memory.
+/// A box in floats, its corners moved outwards by a little more than a float's rounding: it holds
+/// the box it was made from, in half the memory, and is at most three float steps (or 2·10^-30 near
+/// zero) wider on each side. (Without branches: an exact outward rounding decides a coin toss per
+/// corner.)
 struct FloatBox {
   std::array<float, 3> lo{};
   std::array<float, 3> hi{};
   FloatBox() = default;
   explicit FloatBox(const Box& b) {
+    // A float nearest to x(1 ± 2^-23) lies within 2^-24 |x| of it, so on the far side of x.
+    constexpr double kOut = 0x1p-23;
+    constexpr double kTiny = 1e-30;
     for (int a = 0; a < 3; ++a) {
-      lo[a] = static_cast<float>(b.lo[a]);
-      if (static_cast<double>(lo[a]) > b.lo[a]) lo[a] = std::nextafter(lo[a], -std::numeric_limits<float>::infinity());
-      hi[a] = static_cast<float>(b.hi[a]);
-      if (static_cast<double>(hi[a]) < b.hi[a]) hi[a] = std::nextafter(hi[a], std::numeric_limits<float>::infinity());
+      lo[a] = static_cast<float>(b.lo[a] - (std::abs(b.lo[a]) * kOut + kTiny));
+      hi[a] = static_cast<float>(b.hi[a] + (std::abs(b.hi[a]) * kOut + kTiny));
     }
   }
   /// The same box in doubles (exactly).
