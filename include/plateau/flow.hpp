@@ -126,9 +126,10 @@ struct LimiterReport {
 LimiterReport limit_displacements(FoamMesh& mesh, std::span<const Vec3> before, double delta, double h);
 
 /// limit_displacements() keeps its arrays on the calling thread from one call to the next (some
-/// 260 bytes per triangle of the largest mesh seen, its broad-phase grid included). Frees them
-/// for the calling thread; its next call allocates them again.
-void release_limiter_workspace();
+/// 180 bytes per triangle of the largest mesh seen, its broad-phase grid included). Frees them
+/// for the calling thread if they hold at least `from_bytes` (whatever they hold, by default);
+/// its next call allocates them again.
+void release_limiter_workspace(std::size_t from_bytes = 0);
 
 /// Exact fallback: while any two triangles cross (exact test), moves the vertices of the crossing
 /// triangles back to `before` (velocity zero). Returns the number of vertex moves undone. If the

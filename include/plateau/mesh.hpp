@@ -51,6 +51,13 @@ class FoamMesh {
   void remove_vertex(VertexId v);
   /// Removes every tombstoned element and renumbers all arrays; returns the index maps.
   CompactionMap compact();
+  /// Makes this mesh a copy of `from` without its vertex-face adjacency (about a third less memory
+  /// than a full copy), reusing this mesh's storage: the copy a step keeps in case it must be
+  /// undone. Only restore_adjacency() and assignment may be asked of it then. A mesh with
+  /// tombstones is copied whole.
+  void copy_without_adjacency(const FoamMesh& from);
+  /// Rebuilds the adjacency of a copy_without_adjacency() copy (nothing to do for a whole one).
+  void restore_adjacency();
   /// True if anything was removed since the last compact().
   [[nodiscard]] bool has_tombstones() const { return dead_vertices_ + dead_faces_ > 0; }
 

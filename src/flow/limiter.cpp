@@ -538,6 +538,13 @@ struct Workspace {
   std::vector<Index> dirty_faces;
   std::vector<std::uint8_t> star_clear;
   spatial::CornerGrid grid;
+
+  /// The memory its arrays hold.
+  [[nodiscard]] std::size_t bytes() const {
+    const auto of = [](const auto& v) { return v.capacity() * sizeof(v[0]); };
+    return of(disp) + of(live) + of(boxes) + of(faces) + of(factor) + of(dirty) + of(dirty_faces) +
+           of(star_clear) + grid.bytes();
+  }
 };
 
 /// This thread's kept workspace, and whether a call on this thread is using it.
@@ -546,8 +553,8 @@ thread_local bool kept_in_use = false;
 
 }  // namespace
 
-void release_limiter_workspace() {
-  if (!kept_in_use) kept_workspace = Workspace{};
+void release_limiter_workspace(std::size_t from_bytes) {
+  if (!kept_in_use && kept_workspace.bytes() >= from_bytes) kept_workspace = Workspace{};
 }
 
 LimiterReport limit_displacements(FoamMesh& mesh, std::span<const Vec3> before, double delta, double h) {

@@ -137,6 +137,14 @@ class CornerGrid {
   /// Number of levels (1 when all boxes are of similar size).
   [[nodiscard]] std::size_t level_count() const { return level_count_; }
 
+  /// The memory its arrays hold (kept for the next rebuild()).
+  [[nodiscard]] std::size_t bytes() const {
+    const auto of = [](const auto& v) { return v.capacity() * sizeof(v[0]); };
+    std::size_t n = of(levels_) + of(entries_) + of(rest_) + of(wider_) + of(extent_) + of(rounded_);
+    for (const Level& l : levels_) n += of(l.keys) + of(l.begin) + of(l.items) + of(l.boxes);
+    return n;
+  }
+
  private:
   struct Level {
     double cell = 1.0;

@@ -131,6 +131,31 @@ void FoamMesh::flip_orientation(FaceId f) {
   labels_[static_cast<std::size_t>(f.idx)] = labels_[static_cast<std::size_t>(f.idx)].flipped();
 }
 
+void FoamMesh::copy_without_adjacency(const FoamMesh& from) {
+  if (from.has_tombstones() || from.vfaces_.size() != from.pos_.size()) {
+    *this = from;
+    return;
+  }
+  pos_ = from.pos_;
+  vel_ = from.vel_;
+  constrained_ = from.constrained_;
+  vertex_alive_ = from.vertex_alive_;
+  attrs_ = from.attrs_;
+  tris_ = from.tris_;
+  labels_ = from.labels_;
+  face_alive_ = from.face_alive_;
+  dead_vertices_ = 0;
+  dead_faces_ = 0;
+  regions_ = from.regions_;
+  std::vector<FaceList>().swap(vfaces_);
+  std::vector<Index>().swap(fpool_);
+  adjacency_packed_ = false;
+}
+
+void FoamMesh::restore_adjacency() {
+  if (vfaces_.size() != pos_.size()) pack_adjacency();
+}
+
 CompactionMap FoamMesh::compact() {
   CompactionMap map;
   if (!has_tombstones()) {

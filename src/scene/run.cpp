@@ -30,6 +30,12 @@ namespace fs = std::filesystem;
 using json = nlohmann::json;
 using Clock = std::chrono::steady_clock;
 
+/// The limiter's arrays are freed before the tracker runs once they hold this much (about 370 000
+/// triangles): below, reallocating them every step costs more than the memory is worth; above,
+/// they would add some 180 bytes per triangle to the tracker's peak (on the 1M-vertex bubble,
+/// freeing them took the peak from 957 to 922 bytes per vertex, within the noise of its time).
+constexpr std::size_t kReleaseLimiterFrom = std::size_t{64} << 20;
+
 double ms_between(Clock::time_point a, Clock::time_point b) {
   return std::chrono::duration<double, std::milli>(b - a).count();
 }
@@ -320,7 +326,7 @@ RunResult Driver::go(bool fresh) {
       break;
     }
     const auto t0 = Clock::now();
-    previous_ = st_.mesh;
+    previous_.copy_without_adjacency(st_.mesh);
     const std::vector<VolumeRamp> previous_ramps = st_.ramps;
     TrackerReport tr;
     StepReport fr;
@@ -330,6 +336,9 @@ RunResult Driver::go(bool fresh) {
         TrackerSettings ts = st_.tracker;
         // Border refinement waits until the start-up transient is over (see TrackerSettings).
         if (st_.step < ts.junction_refine_from_step) ts.junction_edge_ratio = 1.0;
+        // The limiter's arrays wait for the next sub-step, but a large mesh's are better freed for
+        // the tracker's own than kept alongside them (see kReleaseLimiterFrom).
+        release_limiter_workspace(kReleaseLimiterFrom);
         tr = track(st_.mesh, ts);
       }
       fr = flow_step(st_.mesh, scene_.flow, flow_log);
@@ -343,6 +352,7 @@ RunResult Driver::go(bool fresh) {
     }
     if (!diagnosis.empty()) {
       diagnosis = "step " + std::to_string(st_.step + 1) + ": " + diagnosis;
+      previous_.restore_adjacency();
       st_.mesh = std::move(previous_);
       st_.ramps = previous_ramps;
       status = RunStatus::Failed;

@@ -182,3 +182,38 @@ TEST(FoamMesh, EdgeFaceCountsMatchTheEdgeFaceLists) {
   for (const Index n : {1, 2, 3, 4}) EXPECT_GT(seen[n], 0) << n << " faces";
   EXPECT_EQ(m.edge_face_count(VertexId(0), VertexId(m.vertex_slots() - 1)), 0);  // not an edge
 }
+
+TEST(FoamMesh, CopyWithoutAdjacencyRestoresTheSameMesh) {
+  FoamMesh m = make_double_bubble(3, 1.0).mesh;
+  for (Label r = 1; r <= 2; ++r) m.regions().set_closed(r, 1.0);
+  auto& t = m.vertex_attribute("thickness");
+  for (VertexId v : m.vertices()) t[v.idx] = v.idx * 0.25;
+  m.velocity(VertexId(3)) = Vec3(1, 2, 3);
+  FoamMesh copy;
+  copy.copy_without_adjacency(m);
+  copy.restore_adjacency();
+  ASSERT_EQ(copy.vertex_slots(), m.vertex_slots());
+  ASSERT_EQ(copy.face_slots(), m.face_slots());
+  for (VertexId v : m.vertices()) {
+    EXPECT_EQ(copy.position(v), m.position(v));
+    EXPECT_EQ(copy.velocity(v), m.velocity(v));
+    EXPECT_EQ(copy.vertex_attribute("thickness")[v.idx], t[v.idx]);
+    const auto a = m.vertex_faces(v);
+    const auto b = copy.vertex_faces(v);
+    EXPECT_EQ(std::vector<Index>(a.begin(), a.end()), std::vector<Index>(b.begin(), b.end())) << v.idx;
+  }
+  for (FaceId f : m.faces()) {
+    EXPECT_EQ(copy.tri(f), m.tri(f));
+    EXPECT_EQ(copy.labels(f), m.labels(f));
+  }
+  EXPECT_EQ(copy.regions().closed(), m.regions().closed());
+  EXPECT_EQ(validate_message(copy, {.check_intersections = true}), "");
+  // A mesh with tombstones is copied whole, adjacency included.
+  FoamMesh dirty = m;
+  const VertexId extra = dirty.add_vertex(Vec3(9, 9, 9));
+  dirty.remove_vertex(extra);
+  FoamMesh whole;
+  whole.copy_without_adjacency(dirty);
+  EXPECT_TRUE(whole.has_tombstones());
+  for (VertexId v : m.vertices()) EXPECT_EQ(whole.vertex_faces(v).size(), m.vertex_faces(v).size());
+}
