@@ -234,6 +234,13 @@ void CornerGrid::rebuild(std::span<const FloatBox> rounded, std::span<const Inde
     level.begin.push_back(fits);
     rest_.swap(wider_);
   }
+  // The sorting scratch (28 bytes a box) is kept for the next rebuild only while it is small.
+  if (entries_.capacity() >= kKeepScratchBelow) {
+    std::vector<Entry>().swap(entries_);
+    std::vector<double>().swap(extent_);
+    std::vector<Index>().swap(rest_);
+    std::vector<Index>().swap(wider_);
+  }
 }
 
 std::int64_t CornerGrid::coord(const Level& l, double x, int axis) const {

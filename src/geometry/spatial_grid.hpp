@@ -175,7 +175,8 @@ class CornerGrid {
   Vec3 origin_ = Vec3::Zero();
   std::vector<Level> levels_;  ///< the first level_count_ are in use
   std::size_t level_count_ = 0;
-  // Scratch of rebuild(), kept for the next one.
+  // Scratch of rebuild(), kept for the next one up to this many boxes.
+  static constexpr std::size_t kKeepScratchBelow = std::size_t{1} << 20;
   std::vector<Entry> entries_;
   std::vector<Index> rest_, wider_;
   std::vector<FloatBox> rounded_;  ///< rebuild() from doubles: the boxes rounded
