@@ -155,7 +155,6 @@ Bounds closing_bounds(const Primitive& p, const std::vector<Vec3>& d) {
   return {rel, mine + theirs};
 }
 
-
 /// Three floats, read as a Vec3.
 struct Float3 {
   std::array<float, 3> c{};

@@ -97,13 +97,12 @@ class BoxGrid {
 };
 
 /// Boxes (kept in floats, rounded outwards) bucketed by the cell of their lowest corner, in levels
-/// of growing cell size: each level
-/// holds the boxes no wider than its cells (the narrowest 99 % of those left by finer levels), so
-/// two overlapping boxes of one level lie in the same or neighbouring cells, and a box of any size
-/// finds every box of a level that it overlaps among that level's cells from one below the cell of
-/// its lowest corner to the cell of its highest. Every box sits in exactly one cell: each
-/// overlapping pair is met once, with no owner test and no sorting of pairs. Coordinates must be
-/// finite.
+/// of growing cell size: each level holds the boxes no wider than its cells (the narrowest 99 % of
+/// those left by finer levels), so two overlapping boxes of one level lie in the same or
+/// neighbouring cells, and a box of any size finds every box of a level that it overlaps among
+/// that level's cells from one below the cell of its lowest corner to the cell of its highest.
+/// Every box sits in exactly one cell: each overlapping pair is met once, with no owner test and
+/// no sorting of pairs. Coordinates must be finite.
 class CornerGrid {
  public:
   CornerGrid() = default;

@@ -1,4 +1,4 @@
-// Sizing helpers for the large work arrays that are kept from one step to the next.
+// Sizing of the large work arrays that are kept from one step to the next.
 #pragma once
 
 #include <cstddef>
@@ -13,13 +13,6 @@ template <class T>
 void resize_exactly(std::vector<T>& v, std::size_t n) {
   if (v.capacity() < n) v.reserve(n);
   v.resize(n);
-}
-
-/// v.assign(n, value), with the same exact growth as resize_exactly().
-template <class T>
-void assign_exactly(std::vector<T>& v, std::size_t n, const T& value) {
-  if (v.capacity() < n) v.reserve(n);
-  v.assign(n, value);
 }
 
 }  // namespace plateau
