@@ -179,8 +179,9 @@ std::pair<ScalingSeries, int> parse_scaling_point(std::string_view text) {
 
 ScalingPoint measure_scaling_point(ScalingSeries series, int size, const ScalingOptions& options) {
   Scene scene = cube_bubble_scene();
-  // Both series keep the cube_bubble scene's ratio of time step to grid spacing, so that no size
-  // needs sub-steps and every point times the same work per vertex.
+  // Both series keep the cube_bubble scene's ratio of time step to grid spacing, so that the
+  // stability bound asks for no sub-steps at any size and every point times much the same work per
+  // vertex (the cube's fast edges in the first steps can still ask the travel bound for a few).
   const double side = std::cbrt(scene.mesh.volume.value_or(8.0));
   const double dt_per_spacing = scene.flow.dt / (side / scene.mesh.resolution);
   ScalingPoint p;
