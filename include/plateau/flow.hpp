@@ -45,9 +45,11 @@ enum class VolumeSolver {
   Auto,
   /// Sparse LDLᵀ factorisation (simplicial, AMD ordering): fastest for small systems.
   Direct,
-  /// Conjugate gradients with a diagonal preconditioner, to a relative residual of 1e-14; falls
-  /// back to the factorisation if that is not reached in 1000 iterations (the lattices need about
-  /// 30-110).
+  /// Conjugate gradients with a diagonal preconditioner; falls back to the factorisation if the
+  /// residual is not reached in 1000 iterations (the lattices need about 30-110). The relative
+  /// residual asked for is a hundredth of what would leave the volume tolerance after the pass,
+  /// within [1e-14, 1e-6]: each pass's own second-order error is larger. A single pass
+  /// (VolumeCorrectionCall::single_pass) asks for 1e-6.
   Iterative,
 };
 /// Closed-region count from which VolumeSolver::Auto solves iteratively. Measured on cubic
@@ -66,7 +68,8 @@ struct FlowSettings {
   /// sub-steps. With kIterativeVolumeSolveFrom closed regions or more, each sub-step before the
   /// last makes one pass (its second-order residual is part of the next sub-step's error), the
   /// last one iterates to the tolerance, and all weight the displacements by the masses the
-  /// sub-step's accelerations were computed with.
+  /// sub-step's accelerations were computed with. The one-pass sub-steps after the first solve
+  /// with the region system the first assembled (VolumeCorrectionCall::kept_system).
   int volume_iterations = 4;
   double volume_tolerance = 1e-12;///< relative volume error at which the passes stop
   JunctionRule junction_rule = JunctionRule::ConstraintGradient;
@@ -178,6 +181,12 @@ struct VolumeCorrectionCall {
   std::span<const double> masses;
   /// Kept across calls on a mesh whose connectivity does not change in between; may be null.
   VolumeCorrectionCache* cache = nullptr;
+  /// With single_pass and a cache: the pass solves with the region system J M⁻¹ Jᵀ the cache
+  /// kept from the last call that assembled one, instead of assembling it again. The move is
+  /// still along this state's volume gradients; only the multipliers come from the older
+  /// system, which leaves an error of the order of (motion since then) × (this error) for the
+  /// next call to correct. For the sub-steps between the first and the last.
+  bool kept_system = false;
 };
 
 /// Volume correction alone: moves free vertices so that every closed region's volume meets its

@@ -374,8 +374,10 @@ StepReport flow_step(FoamMesh& mesh, const FlowSettings& s, const std::function<
       if (n > 1) call.cache = &volume_cache;
       if (large_system) {
         // Before the last sub-step, one pass: what it leaves is corrected with the next one's
-        // error. The masses are the sub-step's own.
+        // error. After the first, it solves with the region system the first assembled. The
+        // masses are the sub-step's own.
         call.single_pass = sub + 1 < n;
+        call.kept_system = sub > 0;
         call.masses = mass;
       }
       rep.max_volume_error = correct_volumes(mesh, s, h, call);

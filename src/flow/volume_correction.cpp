@@ -84,25 +84,31 @@ RegionRows closed_rows(const RegionTable& regions, Label nr) {
   return out;
 }
 
-/// Solves the K×K symmetric positive (semi)definite region system given by `trip` for the
-/// volume errors ΔV = target - V of the closed regions. A cluster of closed regions touching no
-/// open region makes it singular (a common pressure does nothing): a tiny diagonal shift picks
-/// the minimum-norm solution and leaves every well-posed cluster unchanged to round-off. Rows of
-/// regions without films get a unit diagonal (zero solution).
-Eigen::VectorXd solve_region_system(const FoamMesh& mesh, const std::vector<Label>& closed,
-                                    const std::vector<double>& vols,
-                                    const std::vector<Eigen::Triplet<double>>& trip, VolumeSolver how) {
-  const auto k = static_cast<Index>(closed.size());
+/// The K×K symmetric positive (semi)definite region system given by `trip`. A cluster of closed
+/// regions touching no open region makes it singular (a common pressure does nothing): a tiny
+/// diagonal shift picks the minimum-norm solution and leaves every well-posed cluster unchanged to
+/// round-off. Rows of regions without films get a unit diagonal (zero solution).
+Eigen::SparseMatrix<double> region_matrix(Index k, const std::vector<Eigen::Triplet<double>>& trip) {
   Eigen::SparseMatrix<double> m(k, k);
   m.setFromTriplets(trip.begin(), trip.end());
   double trace = 0;
   for (Index i = 0; i < k; ++i) trace += m.coeff(i, i);
   const double shift = 1e-12 * (trace > 0 ? trace / k : 1.0);
+  for (Index i = 0; i < k; ++i) m.coeffRef(i, i) += m.coeff(i, i) > 0 ? shift : 1.0;
+  return m;
+}
+
+/// Solves the region system `m` (see region_matrix()) for the volume errors ΔV = target - V of the
+/// closed regions. Iteratively, to a relative residual of `tolerance`.
+Eigen::VectorXd solve_region_system(const FoamMesh& mesh, const std::vector<Label>& closed,
+                                    const std::vector<double>& vols,
+                                    const Eigen::SparseMatrix<double>& m, VolumeSolver how,
+                                    double tolerance) {
+  const auto k = static_cast<Index>(closed.size());
   Eigen::VectorXd rhs(k);
   for (Index i = 0; i < k; ++i) {
     const double t = mesh.regions()[closed[i]].target_volume;
     rhs[i] = std::isfinite(t) ? t - vols[closed[i]] : 0.0;
-    m.coeffRef(i, i) += m.coeff(i, i) > 0 ? shift : 1.0;
   }
   const bool iterative =
       how == VolumeSolver::Iterative || (how == VolumeSolver::Auto && k >= kIterativeVolumeSolveFrom);
@@ -111,7 +117,7 @@ Eigen::VectorXd solve_region_system(const FoamMesh& mesh, const std::vector<Labe
   if (iterative) {
     // Single-threaded and in a fixed order: the same result for any thread count.
     Eigen::ConjugateGradient<Eigen::SparseMatrix<double>, Eigen::Lower | Eigen::Upper> cg(m);
-    cg.setTolerance(1e-14);
+    cg.setTolerance(tolerance);
     cg.setMaxIterations(1000);
     x = cg.solve(rhs);
     solved = cg.info() == Eigen::Success;
@@ -129,8 +135,19 @@ Eigen::VectorXd solve_region_system(const FoamMesh& mesh, const std::vector<Labe
   return x;
 }
 
+/// The relative residual to which an iterative solve is taken in a pass that starts from the
+/// relative volume error `err`: a hundredth of what would leave an error of `goal` (the pass's
+/// own second-order error is larger), within [1e-14, 1e-6].
+double solve_tolerance(double err, double goal) {
+  return std::clamp(0.01 * goal / err, 1e-14, 1e-6);
+}
+
+/// The relative residual of an iterative solve in a single pass (VolumeCorrectionCall::single_pass).
+constexpr double kSinglePassSolveTolerance = 1e-6;
+
 /// Solves M d = ΔV for the closed regions; d indexed by label (0 for open and dead regions).
-std::vector<double> solve_pressures(const FoamMesh& mesh, const std::vector<double>& vols, VolumeSolver how) {
+std::vector<double> solve_pressures(const FoamMesh& mesh, const std::vector<double>& vols, VolumeSolver how,
+                                    double tolerance) {
   const RegionTable& regions = mesh.regions();
   const Label nr = static_cast<Label>(vols.size());
   const auto [row, closed] = closed_rows(regions, nr);
@@ -150,8 +167,9 @@ std::vector<double> solve_pressures(const FoamMesh& mesh, const std::vector<doub
     }
   }
   for (std::size_t i = 0; i < diag.size(); ++i) trip.emplace_back(static_cast<Index>(i), static_cast<Index>(i), diag[i]);
-  const Eigen::VectorXd x = solve_region_system(mesh, closed, vols, trip, how);
   const auto k = static_cast<Index>(closed.size());
+  const Eigen::VectorXd x =
+      solve_region_system(mesh, closed, vols, region_matrix(k, trip), how, tolerance);
   for (Index i = 0; i < k; ++i) d[closed[i]] = x[i];
   return d;
 }
@@ -215,6 +233,10 @@ struct VolumeLayout {
   // The fill's plan (see make_fill_plan()), made for a kept layout only; empty until then.
   std::vector<Index> plan_begin;
   std::vector<std::int8_t> plan;
+  // The region system last assembled on a kept layout, for a call that may solve with it
+  // (VolumeCorrectionCall::kept_system).
+  bool has_system = false;
+  Eigen::SparseMatrix<double> system;
 };
 
 }  // namespace detail
@@ -358,6 +380,7 @@ void vertex_volume_gradients(const FoamMesh& mesh, const std::vector<Index>& row
   if (layout.offset.size() != static_cast<std::size_t>(nv) + 1) {
     // Made again, with all that was derived from it.
     layout.has_pattern = false;
+    layout.has_system = false;
     layout.plan_begin.clear();
     layout.row = row;
     layout.used.assign(static_cast<std::size_t>(nv), 0);
@@ -522,10 +545,12 @@ std::vector<double> assemble(detail::VolumeLayout& layout,
 
 /// The constraint-gradient correction: Δx_i = Σ_r λ_r ∂V_r/∂x_i / m_i with J M⁻¹ Jᵀ λ = ΔV, the
 /// mass-weighted least-norm displacement that meets every target to first order. Its fixed point
-/// is exactly the discrete constrained minimum (∇A = Σ λ ∇V), at junctions too.
+/// is exactly the discrete constrained minimum (∇A = Σ λ ∇V), at junctions too. With `kept_system`
+/// and a system kept on the layout, λ solves that system instead of this state's J M⁻¹ Jᵀ: the
+/// move is still along this state's gradients.
 void gradient_correction(const FoamMesh& mesh, const std::vector<double>& vols,
-                         std::span<const double> mass, VolumeSolver how, GradientScratch& scratch,
-                         std::vector<Vec3>& disp) {
+                         std::span<const double> mass, VolumeSolver how, double tolerance,
+                         bool kept_system, GradientScratch& scratch, std::vector<Vec3>& disp) {
   const RegionTable& regions = mesh.regions();
   const Label nr = static_cast<Label>(vols.size());
   const auto [row, closed] = closed_rows(regions, nr);
@@ -533,20 +558,30 @@ void gradient_correction(const FoamMesh& mesh, const std::vector<double>& vols,
   vertex_volume_gradients(mesh, row, mass, scratch);
   const auto& offset = scratch.layout->offset;
   const auto& flat = scratch.flat;
-  // J M⁻¹ Jᵀ (see assemble()).
   const auto k = static_cast<Index>(closed.size());
   detail::VolumeLayout& layout = *scratch.layout;
-  const std::vector<double> value = assemble(layout, flat, mass, k);
-  std::vector<Eigen::Triplet<double>> trip;
-  trip.reserve(value.size());
-  for (Index r = 0; r < k; ++r) {
-    for (Index c = layout.col_begin[static_cast<std::size_t>(r)];
-         c < layout.col_begin[static_cast<std::size_t>(r) + 1]; ++c) {
-      trip.emplace_back(r, layout.col[static_cast<std::size_t>(c)],
-                        value[static_cast<std::size_t>(c)]);
+  Eigen::SparseMatrix<double> own_system;
+  if (!(kept_system && layout.has_system)) {
+    // J M⁻¹ Jᵀ (see assemble()).
+    const std::vector<double> value = assemble(layout, flat, mass, k);
+    std::vector<Eigen::Triplet<double>> trip;
+    trip.reserve(value.size());
+    for (Index r = 0; r < k; ++r) {
+      for (Index c = layout.col_begin[static_cast<std::size_t>(r)];
+           c < layout.col_begin[static_cast<std::size_t>(r) + 1]; ++c) {
+        trip.emplace_back(r, layout.col[static_cast<std::size_t>(c)],
+                          value[static_cast<std::size_t>(c)]);
+      }
+    }
+    if (scratch.kept) {
+      layout.system = region_matrix(k, trip);
+      layout.has_system = true;
+    } else {
+      own_system = region_matrix(k, trip);
     }
   }
-  const Eigen::VectorXd lambda = solve_region_system(mesh, closed, vols, trip, how);
+  const Eigen::VectorXd lambda = solve_region_system(
+      mesh, closed, vols, scratch.kept ? layout.system : own_system, how, tolerance);
   tbb::parallel_for(tbb::blocked_range<Index>(0, nv, kParallelGrain), [&](const tbb::blocked_range<Index>& r) {
     for (Index v = r.begin(); v < r.end(); ++v) {
       const auto b = static_cast<std::size_t>(offset[static_cast<std::size_t>(v)]);
@@ -591,10 +626,15 @@ double correct_volumes(FoamMesh& mesh, const FlowSettings& settings, double dt,
   scratch.layout = call.cache != nullptr ? &call.cache->layout() : &own_layout;
   scratch.kept = call.cache != nullptr;
   for (int pass = 0; pass < passes && err > settings.volume_tolerance; ++pass) {
+    // A single pass leaves its second-order error to the next call, which corrects it with its
+    // own: a residual far under that error serves it as well as one at round-off.
+    const double tolerance =
+        single_pass ? kSinglePassSolveTolerance : solve_tolerance(err, settings.volume_tolerance);
     if (settings.junction_rule == JunctionRule::ConstraintGradient) {
-      gradient_correction(mesh, vols, mass, settings.volume_solver, scratch, disp);
+      gradient_correction(mesh, vols, mass, settings.volume_solver, tolerance,
+                          single_pass && call.kept_system, scratch, disp);
     } else {
-    const std::vector<double> d = solve_pressures(mesh, vols, settings.volume_solver);
+    const std::vector<double> d = solve_pressures(mesh, vols, settings.volume_solver, tolerance);
     std::fill(disp.begin(), disp.end(), Vec3::Zero());
     // Manifold vertices first (and the sheet structure of every vertex).
     for (Index v = 0; v < nv; ++v) {

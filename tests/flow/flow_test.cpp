@@ -203,6 +203,89 @@ TEST(VolumeCorrection, CacheTakenToAnotherMeshIsMadeAgain) {
   for (VertexId v : plain.vertices()) ASSERT_EQ(second.mesh.position(v), plain.position(v)) << v.idx;
 }
 
+TEST(VolumeCorrection, KeptSystemMovesAlongTheCurrentGradientsAndStillCorrectsToFirstOrder) {
+  // A single pass on a cache that kept the region system of an earlier state: after the films
+  // have moved (a shear of 2 % of a cell), it still removes 99 % of a 0.5 % error, and it
+  // moves every vertex along its own volume gradients, as a fresh pass does, by multipliers that
+  // differ by about as much as the system changed.
+  GeneratedScene s = lattice_with_new_targets(3);
+  VolumeCorrectionCache cache;
+  const FlowSettings fs;
+  {
+    FoamMesh earlier = s.mesh;
+    const std::vector<double> mass = lumped_masses(earlier);
+    VolumeCorrectionCall call;
+    call.single_pass = true;
+    call.masses = mass;
+    call.cache = &cache;
+    correct_volumes(earlier, fs, 0.0, call);
+  }
+  for (VertexId v : s.mesh.vertices()) {
+    Vec3& p = s.mesh.position(v);
+    p.x() += 0.02 * std::sin(p.y()) * std::cos(0.7 * p.z());
+  }
+  const std::vector<double> mass = lumped_masses(s.mesh);
+  FoamMesh fresh = s.mesh;
+  FoamMesh kept = s.mesh;
+  const double before = max_volume_drift(s.mesh);
+  ASSERT_GT(before, 0.004);
+  VolumeCorrectionCall call;
+  call.single_pass = true;
+  call.masses = mass;
+  VolumeCorrectionCache fresh_cache;
+  call.cache = &fresh_cache;
+  correct_volumes(fresh, fs, 0.0, call);
+  call.cache = &cache;
+  call.kept_system = true;
+  correct_volumes(kept, fs, 0.0, call);
+  const double after_fresh = max_volume_drift(fresh);
+  const double after_kept = max_volume_drift(kept);
+  EXPECT_LT(after_fresh, 10 * before * before);
+  EXPECT_LT(after_kept, 0.01 * before);  // 0.0033 × before measured
+  EXPECT_GT(after_kept, after_fresh);  // the kept system is not this state's
+  // Both moves lie along the vertex's gradients: at a manifold vertex (one film, so one gradient
+  // direction) they are parallel, and of about the same length.
+  double worst_angle = 0;
+  double worst_ratio = 0;
+  for (VertexId v : s.mesh.vertices()) {
+    if (count_vertex_regions(s.mesh, v) != 2) continue;
+    const Vec3 a = fresh.position(v) - s.mesh.position(v);
+    const Vec3 b = kept.position(v) - s.mesh.position(v);
+    if (a.norm() < 1e-9) continue;
+    worst_angle = std::max(worst_angle, a.cross(b).norm() / (a.norm() * b.norm()));
+    worst_ratio = std::max(worst_ratio, std::abs(b.norm() / a.norm() - 1.0));
+  }
+  EXPECT_LT(worst_angle, 1e-9);
+  EXPECT_LT(worst_ratio, 0.02);  // 0.004 measured
+  kept.validate();
+}
+
+TEST(VolumeCorrection, KeptSystemIsAssembledWhereThereIsNone) {
+  // Without single_pass the flag changes nothing, and on a cache with no system for this mesh
+  // (new, or made for another) the pass assembles its own: both move every vertex as a call
+  // without it.
+  const FlowSettings fs;
+  GeneratedScene other = lattice_with_new_targets(2);
+  VolumeCorrectionCache cache;
+  VolumeCorrectionCall call;
+  call.cache = &cache;
+  call.single_pass = true;
+  correct_volumes(other.mesh, fs, 0.0, call);
+  const GeneratedScene start = lattice_with_new_targets(3);
+  for (const bool single : {true, false}) {
+    FoamMesh with = start.mesh;
+    FoamMesh without = start.mesh;
+    VolumeCorrectionCall plain;
+    plain.single_pass = single;
+    VolumeCorrectionCall flagged = plain;
+    flagged.kept_system = true;
+    flagged.cache = &cache;
+    EXPECT_EQ(correct_volumes(with, fs, 0.0, flagged), correct_volumes(without, fs, 0.0, plain));
+    for (VertexId v : start.mesh.vertices())
+      ASSERT_EQ(with.position(v), without.position(v)) << single << " " << v.idx;
+  }
+}
+
 TEST(Flow, GravityAcceleratesTheCentreOfMassExactly) {
   // ∇A sums to zero over a mesh (translation invariance): the momentum change of one step from
   // rest is dt·M·g whatever the shape, without volume correction.
