@@ -79,6 +79,21 @@ void BM_CorrectVolumesLatticeOnePass(::benchmark::State& state) {
 }
 BENCHMARK(BM_CorrectVolumesLatticeOnePass)->Arg(8)->Arg(17)->Unit(::benchmark::kMillisecond);
 
+/// The single pass of a sub-step between the first and the last: as above, solving with the
+/// region system the cache kept (VolumeCorrectionCall::kept_system) instead of assembling it.
+void BM_CorrectVolumesLatticeKeptSystem(::benchmark::State& state) {
+  time_lattice_correction(state,
+                          [](const std::vector<double>& masses, VolumeCorrectionCache& cache) {
+                            VolumeCorrectionCall call;
+                            call.single_pass = true;
+                            call.kept_system = true;
+                            call.masses = masses;
+                            call.cache = &cache;
+                            return call;
+                          });
+}
+BENCHMARK(BM_CorrectVolumesLatticeKeptSystem)->Arg(8)->Arg(17)->Unit(::benchmark::kMillisecond);
+
 void BM_StableTimeStep(::benchmark::State& state) {
   const BenchMesh& b = bubble(static_cast<int>(state.range(0)));
   for (auto _ : state) ::benchmark::DoNotOptimize(stable_time_step(b.mesh, b.flow.surface_tension));
