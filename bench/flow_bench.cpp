@@ -65,33 +65,26 @@ void BM_CorrectVolumesLattice(::benchmark::State& state) {
 BENCHMARK(BM_CorrectVolumesLattice)->Arg(8)->Arg(17)->Unit(::benchmark::kMillisecond);
 
 /// The single pass a sub-step before the last makes (VolumeCorrectionCall::single_pass), as
-/// flow_step() makes it for a large region system from its second sub-step on: with the flow's
-/// masses and the kept layout.
-void BM_CorrectVolumesLatticeOnePass(::benchmark::State& state) {
-  time_lattice_correction(state,
-                          [](const std::vector<double>& masses, VolumeCorrectionCache& cache) {
-                            VolumeCorrectionCall call;
-                            call.single_pass = true;
-                            call.masses = masses;
-                            call.cache = &cache;
-                            return call;
-                          });
+/// flow_step() makes it for a large region system: with the flow's masses and the kept layout, and
+/// (kept_system) with the region system the cache kept instead of one assembled for it.
+void time_lattice_single_pass(::benchmark::State& state, bool kept_system) {
+  time_lattice_correction(state, [kept_system](const std::vector<double>& masses,
+                                               VolumeCorrectionCache& cache) {
+    VolumeCorrectionCall call;
+    call.single_pass = true;
+    call.kept_system = kept_system;
+    call.masses = masses;
+    call.cache = &cache;
+    return call;
+  });
 }
+
+/// A step's first sub-step: its pass assembles the system.
+void BM_CorrectVolumesLatticeOnePass(::benchmark::State& state) { time_lattice_single_pass(state, false); }
 BENCHMARK(BM_CorrectVolumesLatticeOnePass)->Arg(8)->Arg(17)->Unit(::benchmark::kMillisecond);
 
-/// The single pass of a sub-step between the first and the last: as above, solving with the
-/// region system the cache kept (VolumeCorrectionCall::kept_system) instead of assembling it.
-void BM_CorrectVolumesLatticeKeptSystem(::benchmark::State& state) {
-  time_lattice_correction(state,
-                          [](const std::vector<double>& masses, VolumeCorrectionCache& cache) {
-                            VolumeCorrectionCall call;
-                            call.single_pass = true;
-                            call.kept_system = true;
-                            call.masses = masses;
-                            call.cache = &cache;
-                            return call;
-                          });
-}
+/// The sub-steps between the first and the last: they solve with the first one's system.
+void BM_CorrectVolumesLatticeKeptSystem(::benchmark::State& state) { time_lattice_single_pass(state, true); }
 BENCHMARK(BM_CorrectVolumesLatticeKeptSystem)->Arg(8)->Arg(17)->Unit(::benchmark::kMillisecond);
 
 void BM_StableTimeStep(::benchmark::State& state) {
