@@ -57,6 +57,7 @@
 #include "plateau/flow.hpp"
 #include "plateau/intersect.hpp"
 #include "plateau/mesh.hpp"
+#include "util/vectors.hpp"
 
 namespace plateau {
 
@@ -540,9 +541,9 @@ struct Workspace {
 
   /// The memory its arrays hold.
   [[nodiscard]] std::size_t bytes() const {
-    const auto of = [](const auto& v) { return v.capacity() * sizeof(v[0]); };
-    return of(disp) + of(live) + of(boxes) + of(faces) + of(factor) + of(dirty) + of(dirty_faces) +
-           of(star_clear) + grid.bytes();
+    return capacity_bytes(disp) + capacity_bytes(live) + capacity_bytes(boxes) + capacity_bytes(faces) +
+           capacity_bytes(factor) + capacity_bytes(dirty) + capacity_bytes(dirty_faces) +
+           capacity_bytes(star_clear) + grid.bytes();
   }
 };
 

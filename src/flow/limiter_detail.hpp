@@ -1,9 +1,6 @@
 // Parts of the displacement limiter, declared for their tests.
 #pragma once
 
-#include <bit>
-#include <cstdint>
-#include <limits>
 #include <span>
 
 #include "plateau/mesh.hpp"

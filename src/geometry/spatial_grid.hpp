@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "plateau/types.hpp"
+#include "util/vectors.hpp"
 
 namespace plateau::spatial {
 
@@ -138,9 +139,10 @@ class CornerGrid {
 
   /// The memory its arrays hold (kept for the next rebuild()).
   [[nodiscard]] std::size_t bytes() const {
-    const auto of = [](const auto& v) { return v.capacity() * sizeof(v[0]); };
-    std::size_t n = of(levels_) + of(entries_) + of(rest_) + of(wider_) + of(extent_) + of(rounded_);
-    for (const Level& l : levels_) n += of(l.keys) + of(l.begin) + of(l.items) + of(l.boxes);
+    std::size_t n = capacity_bytes(levels_) + capacity_bytes(entries_) + capacity_bytes(rest_) +
+                    capacity_bytes(wider_) + capacity_bytes(extent_) + capacity_bytes(rounded_);
+    for (const Level& l : levels_)
+      n += capacity_bytes(l.keys) + capacity_bytes(l.begin) + capacity_bytes(l.items) + capacity_bytes(l.boxes);
     return n;
   }
 

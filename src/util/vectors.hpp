@@ -15,4 +15,10 @@ void resize_exactly(std::vector<T>& v, std::size_t n) {
   v.resize(n);
 }
 
+/// The bytes a vector's storage holds (its capacity, not its size).
+template <class T>
+std::size_t capacity_bytes(const std::vector<T>& v) {
+  return v.capacity() * sizeof(T);
+}
+
 }  // namespace plateau
